@@ -1,0 +1,192 @@
+"""``DecChain``: N DEC modules wired as the paper's Tables I and II describe.
+
+The builder checks the wiring up front (every parameter override names a
+joint of the body; every parameter in range), computes each module's
+normalisation ``m^UP g h`` from the body, and lays all modules' parameters and
+states into shared arrays. Each control step is one pass down and one pass up
+(:func:`~declab.dec.step.chain_step`), so the cost grows linearly with N.
+
+Two execution paths run the *same* functions: ``fast=True`` compiles
+:func:`chain_step` with numba (chosen automatically when numba is present),
+``fast=False`` runs it interpreted (the readable reference, the tests' oracle).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from declab.body.anthropometry import Chain
+from declab.dec.kernels import HAVE_NUMBA, com_above
+from declab.dec.layout import NNOISE0, NSENS0, P_MGH
+from declab.dec.module import ControllerArrays, DecModule, parameter_row
+from declab.dec.params import ModuleParams, default_module_params
+from declab.dec.step import chain_step, finish_step
+from declab.errors import ParameterError, check_range
+from declab.units import GRAVITY
+
+__all__ = ["DecChain", "upright_mgh"]
+
+Array = NDArray[np.float64]
+
+
+def upright_mgh(chain: Chain, g: float = GRAVITY) -> Array:
+    """``m^UP g h`` of every module in upright stance, N m, shape (N,)."""
+    out = np.zeros(chain.n)
+    m_up, cx, cz = 0.0, 0.0, 0.0
+    for j in range(chain.n - 1, -1, -1):
+        link = chain.links[j]
+        m_up, cx, cz, _, _ = com_above(
+            link.mass, link.length, link.com, 0.0, 0.0, m_up, cx, cz, 0.0, 0.0
+        )
+        out[j] = m_up * g * float(np.hypot(cx, cz))
+    return out
+
+
+_FAST: tuple[Callable[..., Any], Callable[..., Any]] | None = None
+
+
+def _fast_functions() -> tuple[Callable[..., Any], Callable[..., Any]]:
+    """numba-compiled chain_step and finish_step (compiled once, cached on disk)."""
+    global _FAST
+    if _FAST is None:
+        from numba import njit
+
+        _FAST = (njit(cache=True)(chain_step), njit(cache=True)(finish_step))
+    return _FAST
+
+
+class DecChain:
+    """The DEC controller of a whole chain.
+
+    Args:
+        chain: The body's link chain.
+        modules: Parameter overrides per joint name (a full
+            :class:`ModuleParams`, or a dict of changes to the default).
+        dt: Control period, s (default 1 ms, the physics rate).
+        g: Gravitational acceleration, m/s^2.
+        fast: Run the numba-compiled step (default: when numba is available).
+
+    Raises:
+        ParameterError: An override names an unknown joint or a parameter is
+            out of range.
+    """
+
+    def __init__(
+        self,
+        chain: Chain,
+        modules: Mapping[str, ModuleParams | Mapping[str, Any]] | None = None,
+        dt: float = 0.001,
+        g: float = GRAVITY,
+        fast: bool | None = None,
+    ) -> None:
+        check_range("controller.dt", dt, 1e-5, 0.05)
+        overrides = dict(modules or {})
+        for joint in overrides:
+            if joint not in chain.joint_names:
+                raise ParameterError(
+                    f"modules.{joint}",
+                    joint,
+                    "a joint of the body: " + ", ".join(chain.joint_names),
+                )
+        self.chain, self.dt, self.g = chain, dt, g
+        self.fast = HAVE_NUMBA if fast is None else bool(fast)
+        if self.fast and not HAVE_NUMBA:
+            raise ParameterError("controller.fast", True, "False (numba is not installed)")
+        mgh = upright_mgh(chain, g)
+        params: list[ModuleParams] = []
+        for j, joint in enumerate(chain.joint_names):
+            p = default_module_params(joint, j)
+            o = overrides.get(joint)
+            if isinstance(o, ModuleParams):
+                p = o
+            elif o is not None:
+                p = p.with_updates(**dict(o))
+            p.validate(f"modules.{joint}")
+            params.append(p)
+        # Top link: its "length" for the pass down is the distance to the head.
+        lengths = [link.length for link in chain.links[:-1]] + [chain.head_height]
+        rows = [
+            parameter_row(p, link, lengths[j], float(mgh[j]), dt)
+            for j, (link, p) in enumerate(zip(chain.links, params, strict=True))
+        ]
+        self.arrays = ControllerArrays(np.vstack(rows))
+        self.modules = [
+            DecModule(link, p, float(mgh[j]), lengths[j], dt, g, self.arrays, j)
+            for j, (link, p) in enumerate(zip(chain.links, params, strict=True))
+        ]
+        if self.fast:
+            self._step, self._finish = _fast_functions()
+        else:
+            self._step, self._finish = chain_step, finish_step
+
+    # ------------------------------------------------------------ properties
+    @property
+    def n(self) -> int:
+        return self.chain.n
+
+    @property
+    def params(self) -> dict[str, ModuleParams]:
+        """The parameters in force, by joint name."""
+        return {m.joint: m.params for m in self.modules}
+
+    @property
+    def mgh(self) -> Array:
+        """Each module's ``m^UP g h`` upright, N m, (N,)."""
+        return self.arrays.P[:, P_MGH].copy()
+
+    @property
+    def sensor_size(self) -> int:
+        return NSENS0 + 3 * self.n
+
+    @property
+    def noise_size(self) -> int:
+        return NNOISE0 + 3 * self.n
+
+    # --------------------------------------------------------------- running
+    def reset(self) -> None:
+        """Back to rest: zero integrators, filters and delay lines."""
+        self.arrays.reset()
+        for m in self.modules:
+            m.k = 0
+
+    def step(
+        self, k: int, sensors: Array, noise: Array, set_point: Array, set_point_rate: Array
+    ) -> None:
+        """One control step ``k``: fills the torque parts and estimates in ``R``."""
+        a = self.arrays
+        self._step(
+            k, self.dt, self.g, a.P, a.S, a.B, a.W, sensors, noise, set_point, set_point_rate, a.R
+        )
+
+    def finish(
+        self, q: Array, qd: Array, support_tilt: float, fall_angle: float, tau: Array
+    ) -> int:
+        """Active torque into ``tau`` (N,), passive torque for the record; returns a
+        status code (see :func:`~declab.dec.step.finish_step`)."""
+        status: int = self._finish(
+            self.arrays.P, self.arrays.R, q, qd, support_tilt, fall_angle, tau
+        )
+        return status
+
+    def passive_coefficients(self) -> tuple[Array, Array]:
+        """Absolute passive stiffness (N m/rad) and damping (N m s/rad) per joint,
+        (N,) each (eq. 3), for the body's joints."""
+        from declab.dec.layout import P_DPAS, P_KPAS
+
+        return self.arrays.P[:, P_KPAS].copy(), self.arrays.P[:, P_DPAS].copy()
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-friendly parameters of every module (SI, gains normalised by mgh)."""
+        from dataclasses import asdict
+
+        out: dict[str, Any] = {}
+        for m, mgh in zip(self.modules, self.mgh, strict=True):
+            d = asdict(m.params)
+            d["target"] = m.params.target.name.lower()
+            d["mgh"] = float(mgh)
+            out[m.joint] = d
+        return {"fast": self.fast, "dt": self.dt, "modules": out}

@@ -1,0 +1,232 @@
+"""The DEC math as small pure functions, one source for both execution paths.
+
+Every function here is plain Python on floats (the geometric ones also work
+element-wise on numpy arrays) and is marked :func:`jitable`: called from Python
+it runs interpreted (the readable *reference* path and the tests' oracle);
+called from a numba-compiled function it is compiled into it (the *fast*
+path). There is no second implementation to drift apart.
+
+Conventions: sagittal plane, x forward, z up, angles about +y, positive
+forward (see :mod:`declab`). ``u(a) = (sin a, cos a)`` is the unit vector along
+a link at space angle ``a``; ``u'(a) = (cos a, -sin a)`` its derivative.
+Positions are relative to the joint named by the function, in m.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import numpy as np
+
+__all__ = [
+    "com_above",
+    "com_angle_rate",
+    "contact_torque",
+    "deadzone",
+    "gravity_torque",
+    "head_pitch",
+    "inertia_above",
+    "inertial_torque",
+    "jitable",
+    "lowpass",
+    "lowpass_coefficient",
+    "passive_torque",
+    "self_acceleration",
+    "specific_force_to_world",
+]
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+try:  # numba is a dependency; the reference path must still run without it.
+    from numba.extending import register_jitable as _register_jitable
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised only where numba is missing
+    HAVE_NUMBA = False
+
+
+def jitable(func: F) -> F:
+    """Mark ``func`` as usable both interpreted and inside numba-compiled code."""
+    if HAVE_NUMBA:
+        return _register_jitable(func)
+    return func
+
+
+# ---------------------------------------------------------------- processing
+@jitable
+def deadzone(x: float, threshold: float) -> float:
+    """Detection threshold as a dead zone: 0 inside ``[-t, t]``, shifted outside.
+
+    The paper's thresholds (Sec. III) keep sub-threshold sensor noise out of
+    the control; a shifted dead zone keeps the estimate continuous.
+    """
+    if x > threshold:
+        return x - threshold
+    if x < -threshold:
+        return x + threshold
+    return 0.0
+
+
+@jitable
+def lowpass(state: float, x: float, a: float) -> float:
+    """One step of a first-order low-pass ``y += a (x - y)`` (``a`` from
+    :func:`lowpass_coefficient`; ``a = 1`` passes ``x`` through)."""
+    return state + a * (x - state)
+
+
+def lowpass_coefficient(tau: float, dt: float) -> float:
+    """Exact discretisation ``1 - exp(-dt / tau)`` of a first-order low-pass;
+    1 (no filtering) for ``tau = 0``."""
+    return 1.0 if tau <= 0.0 else float(1.0 - np.exp(-dt / tau))
+
+
+# ----------------------------------------------------------------- sensing
+@jitable
+def head_pitch(qw: float, qx: float, qy: float, qz: float) -> float:
+    """Sagittal tilt of the head to the gravitational vertical, rad, from its
+    orientation quaternion (w, x, y, z): the angle of the head's z axis from
+    world z about +y, ``atan2(R[0,2], R[2,2])``."""
+    r02 = 2.0 * (qx * qz + qw * qy)
+    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    return float(np.arctan2(r02, r22))
+
+
+@jitable
+def specific_force_to_world(pitch: float, fx: float, fz: float, g: float) -> tuple[float, float]:
+    """Head linear acceleration in world (x, z), m/s^2, from the accelerometer.
+
+    The accelerometer reads the specific force ``f = R^T (a - g_vec)`` in the
+    head frame; rotating by the head pitch and adding gravity back gives
+    ``a``. At rest it returns (0, 0).
+    """
+    c, s = np.cos(pitch), np.sin(pitch)
+    return c * fx + s * fz, -s * fx + c * fz - g
+
+
+# ---------------------------------------------------- down-channelled body
+@jitable
+def com_above(
+    m: float,
+    length: float,
+    h: float,
+    angle: float,
+    omega: float,
+    m_up_next: float,
+    cx_next: float,
+    cz_next: float,
+    cdx_next: float,
+    cdz_next: float,
+) -> tuple[float, float, float, float, float]:
+    """COM of everything above joint n and its velocity, relative to joint n (eq. 9).
+
+    ``CoM_n = (m_n h_n u(a_n) + m_{n+1}^UP (L_n u(a_n) + CoM_{n+1})) / m_n^UP`` with
+    ``m_n^UP = m_n + m_{n+1}^UP`` (Tables I/II ports ``CoM``, ``m^UP``); the
+    velocity follows by differentiating with ``da_n/dt = omega``.
+
+    Args:
+        m, length, h: Link n's mass (kg), joint-to-next-joint length (m), COM
+            distance from its joint (m).
+        angle, omega: Link n's space angle (rad) and angular velocity (rad/s).
+        m_up_next, cx_next, cz_next, cdx_next, cdz_next: the module above's
+            ``m^UP`` and COM position/velocity relative to joint n+1 (zeros for
+            the top module).
+
+    Returns:
+        ``(m_up, cx, cz, cdx, cdz)``.
+    """
+    s, c = np.sin(angle), np.cos(angle)
+    m_up = m + m_up_next
+    cx = (m * h * s + m_up_next * (length * s + cx_next)) / m_up
+    cz = (m * h * c + m_up_next * (length * c + cz_next)) / m_up
+    cdx = (m * h * c * omega + m_up_next * (length * c * omega + cdx_next)) / m_up
+    cdz = (-m * h * s * omega + m_up_next * (-length * s * omega + cdz_next)) / m_up
+    return m_up, cx, cz, cdx, cdz
+
+
+@jitable
+def inertia_above(
+    m: float,
+    length: float,
+    h: float,
+    inertia: float,
+    angle: float,
+    m_up_next: float,
+    cx_next: float,
+    cz_next: float,
+    jc_next: float,
+    cx: float,
+    cz: float,
+) -> float:
+    """Moment of inertia of everything above joint n about its common COM (eq. 18).
+
+    ``J_n^UP* = J_{n+1}^UP* + m_{n+1}^UP |CoM_{n+1} - CoM_n|^2 + J_n + m_n |CoM_n^LINK - CoM_n|^2``
+    with ``CoM_n^LINK = h_n u(a_n)`` (eq. 19), all relative to joint n.
+    """
+    s, c = np.sin(angle), np.cos(angle)
+    ux, uz = length * s + cx_next - cx, length * c + cz_next - cz
+    lx, lz = h * s - cx, h * c - cz
+    return jc_next + m_up_next * (ux * ux + uz * uz) + inertia + m * (lx * lx + lz * lz)
+
+
+@jitable
+def com_angle_rate(cx: float, cz: float, cdx: float, cdz: float) -> float:
+    """Rate of the COM angle ``atan2(cx, cz)``, rad/s."""
+    return (cz * cdx - cx * cdz) / (cx * cx + cz * cz)
+
+
+@jitable
+def self_acceleration(
+    length: float, angle: float, omega: float, alpha: float, ax_next: float, az_next: float
+) -> tuple[float, float]:
+    """Head acceleration relative to joint n produced by the joints' own motion (eq. 12).
+
+    ``a_n^SELF = a_{n+1}^SELF + L_n d^2/dt^2 u(a_n)`` with
+    ``d^2 u/dt^2 = alpha u'(a) - omega^2 u(a)``; for the top link ``L_n`` is
+    the distance from its joint to the head sensors.
+    """
+    s, c = np.sin(angle), np.cos(angle)
+    return (
+        ax_next + length * (alpha * c - omega * omega * s),
+        az_next + length * (-alpha * s - omega * omega * c),
+    )
+
+
+# ----------------------------------------------------------- torques (N m)
+@jitable
+def gravity_torque(m_up: float, cx: float, g: float) -> float:
+    """Gravitational torque about joint n of everything above it (eq. 8):
+    ``tau_g = m^UP g CoM_x`` (positive: the COM is forward and pulls forward)."""
+    return m_up * g * cx
+
+
+@jitable
+def inertial_torque(m_up: float, cx: float, cz: float, ax: float, az: float) -> float:
+    """Torque about joint n from accelerating that joint by ``(ax, az)`` (eqs. 10, 13).
+
+    The pseudo-force ``-m^UP a`` acts at the COM, so
+    ``tau_acc = -m^UP (CoM_z a_x - CoM_x a_z)``; for a SIP this is eq. (10),
+    ``-a m h cos(alpha)``. (The paper prints eq. 13 with both terms positive;
+    this is the same torque in our sign convention.)
+    """
+    return -m_up * (cz * ax - cx * az)
+
+
+@jitable
+def passive_torque(k: float, d: float, q: float, qd: float) -> float:
+    """Passive joint torque of the musculoskeletal system (eq. 3), no delay:
+    ``T_p = -K' q - D' dq/dt``."""
+    return -k * q - d * qd
+
+
+@jitable
+def contact_torque(
+    tau_a: float, tau_active: float, tau_passive: float, tau_g: float, tau_acc: float
+) -> float:
+    """External (contact-force) torque about joint n (eqs. 15-16).
+
+    From ``T_A = T_g + T_in + T_ext + T_p + T_a`` (eq. 2):
+    ``T_ext = T_A - T_a - T_p - T_g - T_in``, where ``T_A`` is the rate of
+    change of the angular momentum above the joint (eq. 17).
+    """
+    return tau_a - tau_active - tau_passive - tau_g - tau_acc

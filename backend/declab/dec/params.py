@@ -1,0 +1,198 @@
+"""Parameters of a DEC module: servo, passive joint properties, four estimates.
+
+All values are SI. Gains are stored *normalised* by the module's ``m g h``
+(mass above the joint times g times the height of that mass's COM above the
+joint, upright), as the paper states them ("P ~ m g h"); :class:`DecChain`
+multiplies by the body's ``m g h`` when it is built. Defaults carry their
+source beside them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, replace
+from enum import IntEnum
+from typing import Any
+
+from declab.errors import ParameterError, check_range
+
+__all__ = [
+    "ESTIMATES",
+    "EstimateParams",
+    "ModuleParams",
+    "Target",
+    "default_module_params",
+]
+
+#: The four disturbance estimates, in this order everywhere (arrays, columns).
+ESTIMATES = ("tilt", "gravity", "acceleration", "contact")
+
+
+class Target(IntEnum):
+    """The controlled variable of a module's servo (paper, Table I, 'control signal').
+
+    ``JOINT``: the joint angle. ``LINK_SPACE``: the orientation in space of the
+    link above the joint. ``COM_SPACE``: the orientation in space of the COM of
+    everything above the joint, seen from the joint.
+    """
+
+    JOINT = 0
+    LINK_SPACE = 1
+    COM_SPACE = 2
+
+
+@dataclass(frozen=True)
+class EstimateParams:
+    """Processing of one disturbance estimate (paper, Sec. III).
+
+    Attributes:
+        enabled: Whether the estimate feeds the servo.
+        gain: Gain scaling G (human-like values are below 1).
+        threshold: Dead zone. For the tilt estimate on the support's angular
+            velocity, rad/s; for gravity, acceleration and contact on the
+            angle equivalent of the torque (torque / m g h), rad.
+        lowpass: First-order low-pass time constant, s (0: no filter).
+        delay: Transport delay, s (an exact ring buffer of whole control steps).
+    """
+
+    enabled: bool = True
+    gain: float = 1.0
+    threshold: float = 0.0
+    lowpass: float = 0.0
+    delay: float = 0.0
+
+    def validate(self, where: str) -> None:
+        check_range(f"{where}.gain", self.gain, 0.0, 5.0)
+        check_range(f"{where}.threshold", self.threshold, 0.0, 2.0)
+        check_range(f"{where}.lowpass", self.lowpass, 0.0, 10.0)
+        check_range(f"{where}.delay", self.delay, 0.0, 2.0)
+
+
+@dataclass(frozen=True)
+class ModuleParams:
+    """All parameters of one DEC module.
+
+    Attributes:
+        target: Controlled variable (Table I).
+        kp, kd, ki: PID gains normalised by m g h: 1, s, 1/s.
+        passive_k, passive_d: Passive stiffness and damping (eq. 3), normalised
+            by m g h: 1, s. They act on the joint angle with no delay.
+        servo_delay: Proprioceptive delay of the servo loop, s.
+        tilt, gravity, acceleration, contact: The four estimates.
+        derivative_lowpass: Time constant of the filter on the numerical
+            derivatives (link angular acceleration, eq. 12; d/dt of the angular
+            momentum, eq. 17), s.
+    """
+
+    target: Target = Target.COM_SPACE
+    kp: float = 1.0
+    kd: float = 0.3
+    ki: float = 0.05
+    passive_k: float = 0.15
+    passive_d: float = 0.045
+    servo_delay: float = 0.06
+    tilt: EstimateParams = field(default_factory=EstimateParams)
+    gravity: EstimateParams = field(default_factory=EstimateParams)
+    acceleration: EstimateParams = field(default_factory=EstimateParams)
+    contact: EstimateParams = field(default_factory=EstimateParams)
+    derivative_lowpass: float = 0.01
+
+    def estimate(self, name: str) -> EstimateParams:
+        """The parameters of the estimate called ``name`` (one of :data:`ESTIMATES`)."""
+        if name not in ESTIMATES:
+            raise ParameterError("estimate", name, "one of " + ", ".join(ESTIMATES))
+        value: EstimateParams = getattr(self, name)
+        return value
+
+    def validate(self, where: str) -> None:
+        """Raise :class:`ParameterError` naming the first field out of range."""
+        if not isinstance(self.target, Target):
+            raise ParameterError(f"{where}.target", self.target, "joint, link_space, com_space")
+        for name, hi in (
+            ("kp", 20.0),
+            ("kd", 20.0),
+            ("ki", 20.0),
+            ("passive_k", 50.0),
+            ("passive_d", 50.0),
+        ):
+            check_range(f"{where}.{name}", getattr(self, name), 0.0, hi)
+        check_range(f"{where}.servo_delay", self.servo_delay, 0.0, 2.0)
+        check_range(f"{where}.derivative_lowpass", self.derivative_lowpass, 0.0, 1.0)
+        for name in ESTIMATES:
+            self.estimate(name).validate(f"{where}.{name}")
+
+    def with_updates(self, **changes: Any) -> ModuleParams:
+        """A copy with fields replaced; estimates may be given as dicts of changes."""
+        valid = {f.name for f in fields(self)}
+        for key in changes:
+            if key not in valid:
+                raise ParameterError(key, changes[key], "one of " + ", ".join(sorted(valid)))
+        for name in ESTIMATES:
+            if isinstance(changes.get(name), dict):
+                changes[name] = replace(self.estimate(name), **changes[name])
+        return replace(self, **changes)
+
+
+def _deg(x: float) -> float:
+    return x * 3.141592653589793 / 180.0
+
+
+#: Support tilt estimate: velocity threshold 0.18 deg/s and gain 0.75 (paper,
+#: Sec. III.I, after Maurer et al. 2006, ref. [10]).
+PAPER_TILT = EstimateParams(enabled=True, gain=0.75, threshold=_deg(0.18), lowpass=0.0, delay=0.12)
+#: Gravity estimate: human-like gain < 1 (paper, Sec. V); threshold and delay
+#: chosen so the lumped delay is about 180 ms (servo 60 ms + 120 ms, Sec. II.A).
+PAPER_GRAVITY = EstimateParams(enabled=True, gain=0.8, threshold=_deg(0.1), lowpass=0.0, delay=0.12)
+#: Support-acceleration estimate: a human-like gain < 1; with the 120 ms delay a
+#: gain of 0.3 and a 100 ms low-pass keep the up-going coupling loop stable in
+#: 2- to 6-link chains (gains of 0.5-0.8 with a 20 ms low-pass oscillate).
+PAPER_ACCELERATION = EstimateParams(
+    enabled=True, gain=0.3, threshold=_deg(0.05), lowpass=0.1, delay=0.12
+)
+#: Contact-force estimate: gain clearly < 1 and a low-pass, because it is positive
+#: feedback (paper, Sec. III.IV); off by default (humans use it only when a
+#: contact force endangers stability, ref. [13]).
+PAPER_CONTACT = EstimateParams(
+    enabled=False, gain=0.5, threshold=_deg(0.2), lowpass=0.2, delay=0.12
+)
+
+
+#: Joints above the hip in 4- to 6-link chains: stiffened like the knee. With a
+#: compliant neck or spine the hip's 60 ms servo sees only the trunk's inertia
+#: and its D loop oscillates; humans co-contract the trunk and neck in stance.
+SPINE_JOINTS = ("lumbar", "thoracic", "neck")
+
+
+def default_module_params(joint: str, index: int) -> ModuleParams:
+    """Defaults for the module at ``joint`` (``index`` 0 = lowest joint).
+
+    Ankle, knee and hip control the orientation in space of the COM above
+    them (for the humanoid's hip that is the HAT's orientation, its COM lying
+    on the link), with the gravity and tilt estimates (the paper's Fig. 3
+    setting); the upper modules add the support-acceleration estimate. Knees
+    get a high passive stiffness (paper, Sec. V: humans stiffen the knees),
+    and so do the spine and neck joints of longer chains
+    (:data:`SPINE_JOINTS`), which control their own link's orientation.
+
+    Servo: P ~ m g h with passive ~15% of reflexive and "(A) and (B) together
+    unity" (Sec. II.A): kp = 1/1.15, passive_k = 0.15 kp. The proprioceptive
+    delay is 60 ms at the ankle (Sec. II.A); the same is used for all joints.
+    """
+    kp = 1.0 / 1.15
+    base = ModuleParams(
+        target=Target.COM_SPACE,
+        kp=kp,
+        kd=0.35,
+        ki=0.05,
+        passive_k=0.15 * kp,
+        passive_d=0.15 * 0.35,
+        servo_delay=0.06,
+        tilt=PAPER_TILT,
+        gravity=PAPER_GRAVITY,
+        acceleration=replace(PAPER_ACCELERATION, enabled=index > 0),
+        contact=PAPER_CONTACT,
+    )
+    if joint == "knee":
+        return replace(base, passive_k=4.0, passive_d=0.5)
+    if joint in SPINE_JOINTS:
+        return replace(base, target=Target.LINK_SPACE, passive_k=4.0, passive_d=0.5)
+    return base

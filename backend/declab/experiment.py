@@ -1,0 +1,242 @@
+"""From an :class:`~declab.spec.ExperimentSpec` to a :class:`~declab.trial.Trial`.
+
+This is the one place where the edge units of a spec (degrees, ms, cm,
+fractions of m g h) become the library's SI objects. The same function runs a
+preset from the CLI, a job in a lab-server worker and a call from Python.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import lru_cache
+from typing import Any
+
+from declab.body.anthropometry import Chain, Link, n_link
+from declab.body.model import BodyModel, build_model
+from declab.dec.chain import DecChain
+from declab.dec.params import ESTIMATES, Target, default_module_params
+from declab.errors import ParameterError
+from declab.protocols.base import Stimulus
+from declab.protocols.basic import (
+    Push,
+    QuietStance,
+    SupportTiltSine,
+    SupportTranslationSine,
+    VoluntaryLean,
+)
+from declab.sensors import SensorNoise
+from declab.simulate import simulate
+from declab.spec import (
+    BodySpec,
+    ControllerSpec,
+    EstimateSpec,
+    ExperimentSpec,
+    ModuleSpec,
+    NoiseSpec,
+    PushSpec,
+    QuietStanceSpec,
+    StimulusSpec,
+    SupportTiltPrtsSpec,
+    SupportTiltRaisedCosineSpec,
+    SupportTiltSineSpec,
+    SupportTranslationPrtsSpec,
+    SupportTranslationSineSpec,
+    VoluntaryLeanSpec,
+)
+from declab.trial import Trial
+from declab.units import cm, deg, ms
+
+__all__ = [
+    "build_body",
+    "build_controller",
+    "build_noise",
+    "build_stimulus",
+    "model_for",
+    "run_experiment",
+]
+
+
+def build_body(spec: BodySpec) -> Chain:
+    """The link chain a body spec describes."""
+    if spec.chain == "custom":
+        assert spec.links is not None
+        links = tuple(
+            Link(lk.name, lk.joint, lk.mass_kg, lk.length_m, lk.com_m, lk.inertia_kgm2)
+            for lk in spec.links
+        )
+        top = links[-1]
+        return Chain(
+            links=links,
+            head_height=top.length,
+            height=spec.height_m,
+            mass=spec.mass_kg,
+            name="custom",
+        )
+    n = {"sip": 1, "dip": 2, "humanoid": 3}.get(spec.chain, spec.n_links)
+    return n_link(n, spec.height_m, spec.mass_kg)
+
+
+def _estimate_changes(name: str, spec: EstimateSpec | None) -> dict[str, Any]:
+    if spec is None:
+        return {}
+    out: dict[str, Any] = {}
+    if spec.enabled is not None:
+        out["enabled"] = spec.enabled
+    if spec.gain is not None:
+        out["gain"] = spec.gain
+    if spec.threshold is not None:
+        out["threshold"] = deg(spec.threshold)  # deg/s or deg -> rad/s or rad
+    if spec.lowpass_ms is not None:
+        out["lowpass"] = ms(spec.lowpass_ms)
+    if spec.delay_ms is not None:
+        out["delay"] = ms(spec.delay_ms)
+    return out
+
+
+def _module_changes(spec: ModuleSpec) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    if spec.target is not None:
+        out["target"] = Target[spec.target.upper()]
+    for src, dst in (
+        ("kp_mgh", "kp"),
+        ("kd_mgh", "kd"),
+        ("ki_mgh", "ki"),
+        ("passive_k_mgh", "passive_k"),
+        ("passive_d_mgh", "passive_d"),
+    ):
+        value = getattr(spec, src)
+        if value is not None:
+            out[dst] = value
+    if spec.servo_delay_ms is not None:
+        out["servo_delay"] = ms(spec.servo_delay_ms)
+    for name in ESTIMATES:
+        changes = _estimate_changes(name, getattr(spec, name))
+        if changes:
+            out[name] = changes
+    return out
+
+
+def build_controller(
+    spec: ControllerSpec, chain: Chain, dt: float, fast: bool | None = None
+) -> DecChain:
+    """The DEC controller: library defaults per joint, with the spec's overrides."""
+    unknown = [j for j in spec.modules if j not in chain.joint_names]
+    if unknown:
+        raise ParameterError(
+            f"controller.modules.{unknown[0]}",
+            unknown[0],
+            "a joint of the body: " + ", ".join(chain.joint_names),
+        )
+    modules = {}
+    for j, joint in enumerate(chain.joint_names):
+        changes = _module_changes(spec.modules[joint]) if joint in spec.modules else {}
+        modules[joint] = default_module_params(joint, j).with_updates(**changes)
+    control_dt = spec.control_dt_s or dt
+    return DecChain(chain, modules, dt=control_dt, fast=fast)
+
+
+def _one_stimulus(s: StimulusSpec, chain: Chain, where: str) -> Stimulus:
+    if isinstance(s, QuietStanceSpec):
+        return QuietStance()
+    if isinstance(s, SupportTiltSineSpec):
+        return SupportTiltSine(deg(s.amplitude_deg), s.frequency_hz, s.start_s, s.fade_in_s)
+    if isinstance(s, SupportTranslationSineSpec):
+        return SupportTranslationSine(cm(s.amplitude_cm), s.frequency_hz, s.start_s, s.fade_in_s)
+    if isinstance(s, PushSpec):
+        if s.link not in chain.link_names:
+            raise ParameterError(
+                f"{where}.link", s.link, "a link of the body: " + ", ".join(chain.link_names)
+            )
+        length = chain.links[chain.link_index(s.link)].length
+        if s.height_m > length:
+            raise ParameterError(f"{where}.height_m", s.height_m, f"[0, {length:.3f}]")
+        return Push(s.amplitude_n, ms(s.duration_ms), s.start_s, s.link, s.height_m)
+    if isinstance(s, VoluntaryLeanSpec):
+        if s.joint not in chain.joint_names:
+            raise ParameterError(
+                f"{where}.joint", s.joint, "a joint of the body: " + ", ".join(chain.joint_names)
+            )
+        return VoluntaryLean(s.joint, deg(s.amplitude_deg), s.duration_s, s.start_s, s.hold_s)
+    if isinstance(s, (SupportTiltPrtsSpec, SupportTranslationPrtsSpec)):
+        from declab.protocols.prts import PrtsSupportTilt, PrtsSupportTranslation
+
+        if isinstance(s, SupportTiltPrtsSpec):
+            return PrtsSupportTilt(
+                deg(s.peak_to_peak_deg), s.n_states, s.state_duration_s, s.cycles, s.start_s
+            )
+        return PrtsSupportTranslation(
+            cm(s.peak_to_peak_cm), s.n_states, s.state_duration_s, s.cycles, s.start_s
+        )
+    if isinstance(s, SupportTiltRaisedCosineSpec):
+        from declab.protocols.transient import RaisedCosineSupportTilt
+
+        return RaisedCosineSupportTilt(deg(s.amplitude_deg), s.duration_s, s.start_s)
+    raise ParameterError(f"{where}.protocol", getattr(s, "protocol", s), "a known protocol")
+
+
+def build_stimulus(stimuli: list[StimulusSpec], chain: Chain) -> Stimulus | None:
+    """The sum of the spec's stimuli (``None`` for none)."""
+    parts = [_one_stimulus(s, chain, f"stimuli[{i}]") for i, s in enumerate(stimuli)]
+    if not parts:
+        return None
+    total = parts[0]
+    for p in parts[1:]:
+        total = total + p
+    return total
+
+
+def build_noise(spec: NoiseSpec) -> SensorNoise:
+    """Sensor noise in SI units."""
+    return SensorNoise(
+        vestibular_angle=deg(spec.vestibular_angle_deg),
+        vestibular_velocity=deg(spec.vestibular_velocity_deg_s),
+        vestibular_acceleration=spec.vestibular_acceleration_m_s2,
+        joint_angle=deg(spec.joint_angle_deg),
+        joint_velocity=deg(spec.joint_velocity_deg_s),
+        joint_torque=spec.joint_torque_nm,
+    )
+
+
+@lru_cache(maxsize=16)
+def model_for(chain: Chain, dt: float) -> BodyModel:
+    """The compiled MuJoCo model of ``chain`` (compiled once per process and chain)."""
+    return build_model(chain, dt)
+
+
+def run_experiment(
+    spec: ExperimentSpec,
+    progress: Callable[[float], None] | None = None,
+    fast: bool | None = None,
+) -> Trial:
+    """Run the trial a spec describes.
+
+    Args:
+        spec: The validated experiment spec.
+        progress: Called with the completed fraction (0..1) about every 1 %;
+            an exception it raises (a cancellation) propagates.
+        fast: Force the compiled (True) or reference (False) controller path.
+
+    Returns:
+        The trial; its metadata carries the spec, name and tags.
+    """
+    chain = build_body(spec.body)
+    controller = build_controller(spec.controller, chain, spec.dt_s, fast)
+    stimulus = build_stimulus(list(spec.stimuli), chain)
+    model = model_for(chain, spec.dt_s)
+    return simulate(
+        model,
+        controller,
+        stimulus,
+        spec.duration_s,
+        dt=spec.dt_s,
+        seed=spec.seed,
+        noise=build_noise(spec.noise),
+        fall_angle=deg(spec.fall_angle_deg),
+        progress=progress,
+        metadata={
+            "name": spec.name,
+            "tags": list(spec.tags),
+            "protocol": spec.protocol,
+            "spec": spec.model_dump(mode="json"),
+        },
+    )

@@ -1,0 +1,282 @@
+"""The experiment specification: one typed, versioned description of a trial.
+
+The same :class:`ExperimentSpec` is read from a preset TOML file in
+``experiments/``, built in Python, sent to the REST API and shown in the
+dashboard. It speaks the units people use at the edges (degrees, ms, cm, Hz,
+fractions of m*g*h), with the unit in every field name; :mod:`declab.experiment`
+converts it once into the SI objects the library uses.
+
+Validation errors name the field and the allowed range (pydantic does this for
+us: ``modules.ankle.kp_mgh: Input should be greater than or equal to 0``).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+__all__ = [
+    "SPEC_VERSION",
+    "BodySpec",
+    "ControllerSpec",
+    "EstimateSpec",
+    "ExperimentSpec",
+    "LinkSpec",
+    "ModuleSpec",
+    "NoiseSpec",
+    "PushSpec",
+    "QuietStanceSpec",
+    "StimulusSpec",
+    "SupportTiltPrtsSpec",
+    "SupportTiltRaisedCosineSpec",
+    "SupportTiltSineSpec",
+    "SupportTranslationPrtsSpec",
+    "SupportTranslationSineSpec",
+    "VoluntaryLeanSpec",
+    "load_spec",
+]
+
+SPEC_VERSION = 1
+
+JointName = Annotated[str, Field(pattern=r"^[a-z][a-z0-9_]{0,31}$")]
+
+
+class _Spec(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=False)
+
+
+# --------------------------------------------------------------------- body
+class LinkSpec(_Spec):
+    """One moving link of a custom chain (bottom to top)."""
+
+    name: JointName
+    joint: JointName = Field(description="name of the joint below this link")
+    mass_kg: float = Field(gt=0, le=500)
+    length_m: float = Field(gt=0, le=3)
+    com_m: float = Field(ge=0, le=3, description="COM distance from the proximal joint")
+    inertia_kgm2: float = Field(gt=0, le=200, description="moment of inertia about the COM")
+
+    @model_validator(mode="after")
+    def _com_on_link(self) -> LinkSpec:
+        if self.com_m > self.length_m:
+            raise ValueError(f"com_m = {self.com_m} must lie on the link: [0, {self.length_m}]")
+        return self
+
+
+class BodySpec(_Spec):
+    """The body: a named chain from anthropometric tables, or a custom link list."""
+
+    chain: Literal["sip", "dip", "humanoid", "n_link", "custom"] = "humanoid"
+    n_links: int = Field(3, ge=1, le=6, description="moving links, for chain = n_link")
+    height_m: float = Field(1.76, ge=0.5, le=2.5)
+    mass_kg: float = Field(76.0, ge=10, le=250)
+    links: list[LinkSpec] | None = Field(None, description="bottom to top, for chain = custom")
+
+    @model_validator(mode="after")
+    def _custom_needs_links(self) -> BodySpec:
+        if self.chain == "custom" and not self.links:
+            raise ValueError("body.links must list at least one link when chain = 'custom'")
+        if self.chain != "custom" and self.links:
+            raise ValueError("body.links is only allowed when chain = 'custom'")
+        return self
+
+
+# --------------------------------------------------------------- controller
+class EstimateSpec(_Spec):
+    """Processing of one disturbance estimate; ``None`` keeps the module default.
+
+    ``threshold`` is in deg/s for the support tilt estimate (a velocity dead
+    zone, paper Sec. III.I) and in degrees of angle equivalent (torque divided
+    by m*g*h, paper Sec. III.II) for the gravity, acceleration and contact
+    estimates.
+    """
+
+    enabled: bool | None = None
+    gain: float | None = Field(None, ge=0, le=5)
+    threshold: float | None = Field(None, ge=0, le=90)
+    lowpass_ms: float | None = Field(None, ge=0, le=10_000)
+    delay_ms: float | None = Field(None, ge=0, le=2_000)
+
+
+class ModuleSpec(_Spec):
+    """One DEC module's parameters; ``None`` keeps the default for that joint.
+
+    Servo gains are fractions of the module's m*g*h (mass above the joint times
+    g times the COM height above it, upright): ``kp_mgh`` (1), ``kd_mgh`` (s),
+    ``ki_mgh`` (1/s). Passive stiffness/damping likewise (eq. 3).
+    """
+
+    target: Literal["com_space", "link_space", "joint"] | None = None
+    kp_mgh: float | None = Field(None, ge=0, le=20)
+    kd_mgh: float | None = Field(None, ge=0, le=20)
+    ki_mgh: float | None = Field(None, ge=0, le=20)
+    passive_k_mgh: float | None = Field(None, ge=0, le=50)
+    passive_d_mgh: float | None = Field(None, ge=0, le=50)
+    servo_delay_ms: float | None = Field(None, ge=0, le=1_000)
+    tilt: EstimateSpec | None = None
+    gravity: EstimateSpec | None = None
+    acceleration: EstimateSpec | None = None
+    contact: EstimateSpec | None = None
+
+
+class ControllerSpec(_Spec):
+    """Per-joint overrides of the DEC defaults, keyed by joint name."""
+
+    modules: dict[JointName, ModuleSpec] = Field(default_factory=dict)
+    control_dt_s: float | None = Field(
+        None, ge=1e-4, le=0.02, description="control period; default: the physics step"
+    )
+
+
+class NoiseSpec(_Spec):
+    """Gaussian sensor noise (standard deviations); all zero means noise off."""
+
+    vestibular_angle_deg: float = Field(0.0, ge=0, le=10)
+    vestibular_velocity_deg_s: float = Field(0.0, ge=0, le=50)
+    vestibular_acceleration_m_s2: float = Field(0.0, ge=0, le=10)
+    joint_angle_deg: float = Field(0.0, ge=0, le=10)
+    joint_velocity_deg_s: float = Field(0.0, ge=0, le=50)
+    joint_torque_nm: float = Field(0.0, ge=0, le=100)
+
+
+# ---------------------------------------------------------------- stimuli
+class _StimulusBase(_Spec):
+    start_s: float = Field(0.0, ge=0, le=3_600)
+
+
+class QuietStanceSpec(_StimulusBase):
+    """Nothing happens but sensor noise."""
+
+    protocol: Literal["quiet_stance"] = "quiet_stance"
+
+
+class SupportTiltSineSpec(_StimulusBase):
+    """Sinusoidal support tilt ``A sin(2 pi f (t - start))``."""
+
+    protocol: Literal["support_tilt_sine"] = "support_tilt_sine"
+    amplitude_deg: float = Field(ge=0, le=20)
+    frequency_hz: float = Field(gt=0, le=10)
+    fade_in_s: float = Field(0.0, ge=0, le=600, description="raised-cosine amplitude ramp")
+
+
+class SupportTranslationSineSpec(_StimulusBase):
+    """Sinusoidal support translation ``A sin(2 pi f (t - start))``."""
+
+    protocol: Literal["support_translation_sine"] = "support_translation_sine"
+    amplitude_cm: float = Field(ge=0, le=50)
+    frequency_hz: float = Field(gt=0, le=10)
+    fade_in_s: float = Field(0.0, ge=0, le=600)
+
+
+class PushSpec(_StimulusBase):
+    """A rectangular horizontal force pulse on one link (positive: forward)."""
+
+    protocol: Literal["push"] = "push"
+    amplitude_n: float = Field(ge=-2_000, le=2_000)
+    duration_ms: float = Field(gt=0, le=60_000)
+    link: JointName = "hat"
+    height_m: float = Field(0.3, ge=0, le=3, description="from the link's proximal joint")
+
+
+class VoluntaryLeanSpec(_StimulusBase):
+    """A raised-cosine set-point change of one module (rise over ``duration_s``)."""
+
+    protocol: Literal["voluntary_lean"] = "voluntary_lean"
+    joint: JointName = "hip"
+    amplitude_deg: float = Field(ge=-45, le=45)
+    duration_s: float = Field(gt=0, le=600)
+    hold_s: float | None = Field(None, ge=0, le=3_600, description="then return; None: hold")
+
+
+class SupportTiltPrtsSpec(_StimulusBase):
+    """Pseudo-random ternary sequence (PRTS) support tilt."""
+
+    protocol: Literal["support_tilt_prts"] = "support_tilt_prts"
+    peak_to_peak_deg: float = Field(gt=0, le=16)
+    n_states: Literal[80, 242] = 80
+    state_duration_s: float = Field(0.25, gt=0, le=5)
+    cycles: int = Field(6, ge=1, le=100)
+
+
+class SupportTranslationPrtsSpec(_StimulusBase):
+    """Pseudo-random ternary sequence (PRTS) support translation.
+
+    The defaults (80 states of 0.125 s, a 10 s cycle) pair with the default
+    tilt PRTS (80 x 0.25 s, 20 s) as in the Freiburg lab: both can run in one
+    trial and be told apart (242 x 0.25 s could not: its lowest line lies
+    0.0004 Hz from the tilt's).
+    """
+
+    protocol: Literal["support_translation_prts"] = "support_translation_prts"
+    peak_to_peak_cm: float = Field(gt=0, le=50)
+    n_states: Literal[80, 242] = 80
+    state_duration_s: float = Field(0.125, gt=0, le=5)
+    cycles: int = Field(12, ge=1, le=200)
+
+
+class SupportTiltRaisedCosineSpec(_StimulusBase):
+    """A raised-cosine support tilt transient from 0 to ``amplitude_deg``."""
+
+    protocol: Literal["support_tilt_raised_cosine"] = "support_tilt_raised_cosine"
+    amplitude_deg: float = Field(ge=-20, le=20)
+    duration_s: float = Field(gt=0, le=60)
+
+
+StimulusSpec = Annotated[
+    QuietStanceSpec
+    | SupportTiltSineSpec
+    | SupportTranslationSineSpec
+    | PushSpec
+    | VoluntaryLeanSpec
+    | SupportTiltPrtsSpec
+    | SupportTranslationPrtsSpec
+    | SupportTiltRaisedCosineSpec,
+    Field(discriminator="protocol"),
+]
+
+
+# ------------------------------------------------------------- experiment
+class ExperimentSpec(_Spec):
+    """A whole trial: body, controller, noise, stimuli, duration, seed, tags."""
+
+    spec_version: Literal[1] = 1
+    name: str = Field("experiment", pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,79}$")
+    description: str = Field("", max_length=2_000)
+    body: BodySpec = Field(default_factory=lambda: BodySpec())
+    controller: ControllerSpec = Field(default_factory=lambda: ControllerSpec())
+    noise: NoiseSpec = Field(default_factory=lambda: NoiseSpec())
+    stimuli: list[StimulusSpec] = Field(default_factory=list, max_length=16)
+    duration_s: float = Field(gt=0, le=3_600)
+    dt_s: float = Field(0.001, ge=1e-4, le=0.01)
+    seed: int = Field(0, ge=0, le=2**32 - 1)
+    fall_angle_deg: float = Field(45.0, gt=0, le=90)
+    figure: Literal["traces", "paper_fig3", "paper_fig4"] = Field(
+        "traces", description="the figure `declab run` draws beside the trial"
+    )
+    tags: list[Annotated[str, Field(max_length=64)]] = Field(default_factory=list, max_length=32)
+
+    @field_validator("duration_s", "dt_s")
+    @classmethod
+    def _finite(cls, v: float) -> float:
+        if not math.isfinite(v):
+            raise ValueError("must be finite")
+        return v
+
+    @property
+    def protocol(self) -> str:
+        """The protocol label used in catalogs and partitions (``+``-joined)."""
+        names = [s.protocol for s in self.stimuli] or ["quiet_stance"]
+        return "+".join(names)
+
+
+def load_spec(path: str | Path) -> ExperimentSpec:
+    """Read a preset TOML file into a validated :class:`ExperimentSpec`."""
+    p = Path(path)
+    with p.open("rb") as fh:
+        raw: dict[str, Any] = tomllib.load(fh)
+    raw.setdefault("name", p.stem)
+    return ExperimentSpec.model_validate(raw)

@@ -1,0 +1,43 @@
+"""The result of one simulated trial: a time-series table plus metadata."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import pandas as pd
+
+__all__ = ["Outcome", "Trial"]
+
+#: ``completed``: ran for the whole duration; ``fell``: the fall detector ended it
+#: (a link's space angle passed the fall angle); ``unstable``: the physics diverged
+#: (non-finite state). All three are recorded outcomes, never exceptions.
+Outcome = Literal["completed", "fell", "unstable"]
+
+
+@dataclass
+class Trial:
+    """One trial.
+
+    Attributes:
+        data: One row per recorded sample. Column names are a public interface
+            (listed in the README), SI units and radians, sign convention of
+            :mod:`declab`. Always contains ``time``.
+        metadata: JSON-serialisable: the full parameter set, versions, seed,
+            outcome, fall time, time step.
+    """
+
+    data: pd.DataFrame
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def outcome(self) -> Outcome:
+        """How the trial ended (see :data:`Outcome`)."""
+        out: Outcome = self.metadata.get("outcome", "completed")
+        return out
+
+    @property
+    def fall_time(self) -> float | None:
+        """Time of the fall in s, or ``None`` if the body did not fall."""
+        t = self.metadata.get("fall_time")
+        return None if t is None else float(t)
