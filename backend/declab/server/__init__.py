@@ -1,0 +1,32 @@
+"""The DEC Lab server: job queue, worker pool, run catalog and REST API.
+
+``create_app(settings)`` builds the FastAPI app; ``serve(host, port, data)``
+runs it (workers plus uvicorn) until stopped. FastAPI is imported only when one
+of them is called, so worker processes that import :mod:`declab.server.worker`
+never load the web stack.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from declab.server.settings import Settings
+
+if TYPE_CHECKING:
+    from fastapi import FastAPI
+
+__all__ = ["Settings", "create_app", "serve"]
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """The lab server's FastAPI app (see :func:`declab.server.app.create_app`)."""
+    from declab.server.app import create_app as _create_app
+
+    return _create_app(settings)
+
+
+def serve(host: str, port: int, data: str | None) -> None:
+    """Start workers and uvicorn on ``host:port`` with data root ``data``; blocks."""
+    from declab.server.main import serve as _serve
+
+    _serve(host, port, data)

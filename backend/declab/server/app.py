@@ -1,0 +1,56 @@
+"""The FastAPI application: the API routers, the body size limit, and the lab's
+lifecycle (recover and start workers at start-up, stop them at shutdown)."""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+
+from declab.server.lab import Lab
+from declab.server.limits import BodySizeLimit
+from declab.server.routes import api_router
+from declab.server.settings import Settings
+from declab.version import __version__
+
+__all__ = ["create_app"]
+
+DESCRIPTION = """\
+The DEC Lab server: queue posture-control trials and sweeps, follow their
+progress, and search, read and compare the recorded runs.
+
+Every run is a Parquet file in the run store and a row in the catalog.
+"""
+
+
+def create_app(settings: Settings | None = None, *, lab: Lab | None = None) -> FastAPI:
+    """Build the app for ``settings`` (default: ``Settings()`` from the environment).
+
+    ``lab`` injects a prepared :class:`Lab` (tests: another job function or
+    backend). The workers start when the app starts (its lifespan) and stop
+    with it.
+    """
+    settings = settings or (lab.settings if lab is not None else Settings())
+    the_lab = lab or Lab.open(settings)
+
+    @asynccontextmanager
+    async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
+        the_lab.start()
+        try:
+            yield
+        finally:
+            the_lab.stop()
+
+    app = FastAPI(
+        title="DEC Lab",
+        version=__version__,
+        description=DESCRIPTION,
+        lifespan=lifespan,
+        docs_url="/docs",
+        openapi_url="/openapi.json",
+    )
+    app.state.lab = the_lab
+    app.include_router(api_router)
+    app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes)
+    return app

@@ -1,0 +1,122 @@
+"""API keys: created by an admin command, stored hashed, checked on every request.
+
+A key reads ``dl_<key id>_<secret>``. Only the SHA-256 of the secret is stored
+(the secret is 32 random bytes, so a fast hash is safe; there is nothing to
+brute-force); the key id finds the row, and the hashes are compared in
+constant time. Keys belong to a user; runs and jobs belong to the user whose key
+created them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import re
+import secrets
+import time
+from dataclasses import dataclass
+
+from declab.store.sqlite import Database
+
+__all__ = ["KEY_SCHEMA", "USER_PATTERN", "ApiKey", "ApiKeys", "Principal", "validate_user"]
+
+USER_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.@-]{0,63}$"
+_USER = re.compile(USER_PATTERN)
+_TOKEN = re.compile(r"^dl_(?P<key_id>[0-9a-f]{16})_(?P<secret>[A-Za-z0-9_-]{43})$")
+
+KEY_SCHEMA = """
+CREATE TABLE IF NOT EXISTS api_keys (
+    key_id      TEXT PRIMARY KEY,
+    user        TEXT NOT NULL,
+    secret_hash TEXT NOT NULL,
+    created_at  REAL NOT NULL,
+    revoked_at  REAL
+);
+"""
+
+
+@dataclass(frozen=True)
+class Principal:
+    """Who is calling: a user name, and whether they may act on everyone's runs."""
+
+    user: str
+    admin: bool = False
+
+    def may_modify(self, owner: str) -> bool:
+        """Whether this caller may cancel or delete something owned by ``owner``."""
+        return self.admin or self.user == owner
+
+
+@dataclass(frozen=True)
+class ApiKey:
+    """A stored key (never the secret)."""
+
+    key_id: str
+    user: str
+    created_at: float
+    revoked_at: float | None
+
+
+def validate_user(user: str) -> str:
+    """Return ``user`` if it matches :data:`USER_PATTERN`, else raise ValueError."""
+    if not _USER.fullmatch(user):
+        raise ValueError(f"user = {user!r} is invalid: must match {USER_PATTERN}")
+    return user
+
+
+def _hash(secret: str) -> str:
+    return hashlib.sha256(secret.encode()).hexdigest()
+
+
+class ApiKeys:
+    """API keys in the shared SQLite database."""
+
+    def __init__(self, db: Database) -> None:
+        self.db = db
+
+    def create_schema(self) -> None:
+        """Create the table if it is missing."""
+        self.db.execute_script(KEY_SCHEMA)
+
+    def create(self, user: str) -> str:
+        """Make a key for ``user`` and return the token (shown once, never stored)."""
+        validate_user(user)
+        key_id = secrets.token_hex(8)
+        secret = secrets.token_urlsafe(32)
+        with self.db.session() as conn:
+            conn.execute(
+                "INSERT INTO api_keys (key_id, user, secret_hash, created_at) VALUES (?, ?, ?, ?)",
+                (key_id, user, _hash(secret), time.time()),
+            )
+        return f"dl_{key_id}_{secret}"
+
+    def verify(self, token: str) -> str | None:
+        """The user a valid, unrevoked token belongs to, else ``None``."""
+        m = _TOKEN.fullmatch(token)
+        if not m:
+            return None
+        with self.db.session() as conn:
+            row = conn.execute(
+                "SELECT user, secret_hash FROM api_keys WHERE key_id = ? AND revoked_at IS NULL",
+                (m["key_id"],),
+            ).fetchone()
+        if row is None or not hmac.compare_digest(row["secret_hash"], _hash(m["secret"])):
+            return None
+        return str(row["user"])
+
+    def revoke(self, key_id: str) -> bool:
+        """Revoke a key; ``False`` if there is no such active key."""
+        with self.db.session() as conn:
+            cur = conn.execute(
+                "UPDATE api_keys SET revoked_at = ? WHERE key_id = ? AND revoked_at IS NULL",
+                (time.time(), key_id),
+            )
+        return cur.rowcount == 1
+
+    def list_keys(self) -> list[ApiKey]:
+        """All keys, oldest first."""
+        with self.db.session() as conn:
+            rows = conn.execute(
+                "SELECT key_id, user, created_at, revoked_at FROM api_keys ORDER BY created_at"
+            ).fetchall()
+        return [ApiKey(r["key_id"], r["user"], r["created_at"], r["revoked_at"]) for r in rows]

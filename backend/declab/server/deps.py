@@ -1,0 +1,82 @@
+"""FastAPI dependencies: the lab, the calling user, and HTTP-shaped errors."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Annotated, Any
+
+from fastapi import Depends, HTTPException, Request, status
+from fastapi.exceptions import RequestValidationError
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+
+from declab.server.auth import Principal
+from declab.server.lab import Lab
+
+__all__ = [
+    "CurrentUser",
+    "LabDep",
+    "forbid_unless_owner",
+    "get_lab",
+    "get_principal",
+    "invalid",
+    "not_found",
+]
+
+LOCAL_USER = "local"
+
+_bearer = HTTPBearer(auto_error=False, description="an API key: `Authorization: Bearer dl_...`")
+
+
+def get_lab(request: Request) -> Lab:
+    """The lab this app serves."""
+    lab: Lab = request.app.state.lab
+    return lab
+
+
+LabDep = Annotated[Lab, Depends(get_lab)]
+
+
+def get_principal(
+    lab: LabDep,
+    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
+) -> Principal:
+    """Who is calling. With auth off, everyone is the local (admin) user."""
+    if not lab.settings.auth_enabled:
+        return Principal(LOCAL_USER, admin=True)
+    if credentials is None:
+        raise HTTPException(
+            status.HTTP_401_UNAUTHORIZED,
+            "an API key is required (Authorization: Bearer <key>)",
+            headers={"WWW-Authenticate": "Bearer"},
+        )
+    user = lab.keys.verify(credentials.credentials)
+    if user is None:
+        raise HTTPException(
+            status.HTTP_401_UNAUTHORIZED,
+            "invalid or revoked API key",
+            headers={"WWW-Authenticate": "Bearer"},
+        )
+    return Principal(user)
+
+
+CurrentUser = Annotated[Principal, Depends(get_principal)]
+
+
+def forbid_unless_owner(principal: Principal, owner: str, what: str) -> None:
+    """403 unless the caller owns the thing (or is an admin)."""
+    if not principal.may_modify(owner):
+        raise HTTPException(
+            status.HTTP_403_FORBIDDEN, f"{what} belongs to {owner!r}, not to {principal.user!r}"
+        )
+
+
+def not_found(what: str) -> HTTPException:
+    """A 404 naming what is missing."""
+    return HTTPException(status.HTTP_404_NOT_FOUND, f"{what} not found")
+
+
+def invalid(loc: Sequence[str | int], message: str, value: Any = None) -> RequestValidationError:
+    """A 422 in FastAPI's usual shape, naming the field."""
+    return RequestValidationError(
+        [{"type": "value_error", "loc": tuple(loc), "msg": message, "input": value}]
+    )

@@ -1,0 +1,267 @@
+"""The dispatcher: moves jobs from the queue to an executor and records what comes back.
+
+It runs as one thread in the server process. It claims a job only when a
+worker slot is free (so the queue, not the executor, decides the order, and a
+new interactive run takes the next free slot ahead of queued sweep points),
+submits it to a :class:`concurrent.futures.Executor` (a local process pool, or
+a Dask cluster through ``Client.get_executor()``), and when the future
+completes commits the catalog row and the job's end state in one transaction.
+
+A worker process that dies (a segfault in the physics, an out-of-memory kill)
+breaks a local pool: the dispatcher builds a new pool and gives the affected
+jobs back to the queue; a job that keeps killing its worker fails after
+``max_attempts``.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import logging
+import multiprocessing
+import os
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from typing import Any
+
+from declab.server.jobs import Job, JobQueue
+from declab.server.worker import JobFunction, JobResult, JobTask, execute_job, worker_init
+from declab.store.catalog import RunCatalog
+
+__all__ = ["Dispatcher", "ExecutorBackend", "dask_backend", "local_backend"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class ExecutorBackend:
+    """Where jobs run: a way to make an executor, how many jobs it takes at once,
+    and a way to stop it promptly."""
+
+    name: str
+    make: Callable[[], cf.Executor]
+    capacity: Callable[[cf.Executor], int]
+    stop: Callable[[cf.Executor], None]
+
+
+def local_backend(workers: int, *, warm: bool = True) -> ExecutorBackend:
+    """A pool of ``workers`` long-lived local processes (started with ``spawn``)."""
+
+    def make() -> cf.Executor:
+        return cf.ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=worker_init,
+            initargs=(os.getpid(), warm),
+        )
+
+    def stop(executor: cf.Executor) -> None:
+        # Running trials are abandoned (their jobs are re-queued at the next
+        # start), so end the processes now instead of waiting for them.
+        processes = dict(getattr(executor, "_processes", None) or {})
+        executor.shutdown(wait=False, cancel_futures=True)
+        for process in processes.values():
+            if process.is_alive():
+                process.terminate()
+        for process in processes.values():
+            process.join(timeout=5)
+
+    return ExecutorBackend("local", make, lambda _ex: workers, stop)
+
+
+def dask_backend(address: str) -> ExecutorBackend:
+    """Jobs run on the Dask cluster whose scheduler listens at ``address``.
+
+    The cluster's workers must be able to import :mod:`declab` and to reach the
+    data root (the SQLite database) and the run store at the same paths.
+    """
+    from distributed import Client
+
+    clients: dict[int, Any] = {}
+
+    def make() -> cf.Executor:
+        client = Client(address, set_as_default=False)
+        executor = client.get_executor(pure=False)
+        clients[id(executor)] = client
+        return executor
+
+    def capacity(executor: cf.Executor) -> int:
+        client = clients[id(executor)]
+        return max(1, sum(client.nthreads().values()))
+
+    def stop(executor: cf.Executor) -> None:
+        executor.shutdown(wait=False)
+        client = clients.pop(id(executor), None)
+        if client is not None:
+            client.close()
+
+    return ExecutorBackend("dask", make, capacity, stop)
+
+
+class _StaleAttemptError(Exception):
+    """The attempt being recorded is no longer the job's current one."""
+
+
+class Dispatcher:
+    """Runs queued jobs on an executor backend until stopped."""
+
+    def __init__(
+        self,
+        queue: JobQueue,
+        catalog: RunCatalog,
+        backend: ExecutorBackend,
+        *,
+        db_path: str,
+        store_uri: str,
+        job_function: JobFunction = execute_job,
+        poll_interval_s: float = 0.2,
+    ) -> None:
+        self.queue = queue
+        self.catalog = catalog
+        self.backend = backend
+        self.db_path = db_path
+        self.store_uri = store_uri
+        self.job_function = job_function
+        self.poll_interval_s = poll_interval_s
+        self._wake = threading.Event()
+        self._stopping = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._executor: cf.Executor | None = None
+        self._capacity = 1
+        self._capacity_checked = 0.0
+        self._inflight: dict[cf.Future[JobResult], JobTask] = {}
+
+    # --------------------------------------------------------- lifecycle
+    def start(self) -> None:
+        """Start the executor and the dispatch thread."""
+        self._executor = self.backend.make()
+        self._capacity = self.backend.capacity(self._executor)
+        self._capacity_checked = time.monotonic()
+        self._thread = threading.Thread(target=self._loop, name="declab-dispatcher", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop dispatching; running jobs stay ``running`` and are re-queued at the next start."""
+        self._stopping.set()
+        self._wake.set()
+        if self._thread is not None:
+            self._thread.join(timeout=30)
+        if self._executor is not None:
+            self.backend.stop(self._executor)
+            self._executor = None
+
+    def notify(self) -> None:
+        """Tell the dispatcher that jobs were queued (it also polls)."""
+        self._wake.set()
+
+    @property
+    def capacity(self) -> int:
+        """How many jobs run at once (for Dask: the cluster's threads, as last seen)."""
+        return self._capacity
+
+    @property
+    def running(self) -> bool:
+        """Whether the dispatch thread is alive."""
+        return self._thread is not None and self._thread.is_alive()
+
+    # -------------------------------------------------------------- loop
+    def _loop(self) -> None:
+        while not self._stopping.is_set():
+            try:
+                self._fill()
+                self._collect()
+            except Exception:  # keep dispatching; the next round retries
+                log.exception("dispatcher round failed")
+                time.sleep(self.poll_interval_s)
+
+    def _slots(self) -> int:
+        assert self._executor is not None
+        now = time.monotonic()
+        if now - self._capacity_checked > 5.0:
+            self._capacity = self.backend.capacity(self._executor)
+            self._capacity_checked = now
+        return self._capacity - len(self._inflight)
+
+    def _fill(self) -> None:
+        while not self._stopping.is_set() and self._slots() > 0:
+            job = self.queue.claim()
+            if job is None:
+                return
+            self._submit(job)
+
+    def _submit(self, job: Job) -> None:
+        assert self._executor is not None
+        task = JobTask(
+            job_id=job.job_id,
+            run_id=job.run_id,
+            attempt=job.attempt,
+            owner=job.owner,
+            spec=job.spec,
+            db_path=self.db_path,
+            store_uri=self.store_uri,
+            sweep_id=job.sweep_id,
+        )
+        try:
+            future = self._executor.submit(self.job_function, task)
+        except BrokenProcessPool:
+            self.queue.release(task.job_id, task.attempt, "worker pool broke")
+            self._restart_executor()
+            return
+        self._inflight[future] = task
+
+    def _collect(self) -> None:
+        if not self._inflight:
+            self._wake.wait(self.poll_interval_s)
+            self._wake.clear()
+            return
+        done, _ = cf.wait(
+            list(self._inflight), timeout=self.poll_interval_s, return_when=cf.FIRST_COMPLETED
+        )
+        broken = False
+        for future in done:
+            task = self._inflight.pop(future)
+            try:
+                result = future.result()
+            except BrokenProcessPool:
+                broken = True
+                self.queue.release(task.job_id, task.attempt, "the worker process died")
+                continue
+            except Exception as exc:  # the job function itself could not run
+                result = JobResult(task.job_id, task.attempt, "failed", error=repr(exc))
+            self._record(result)
+        if broken:
+            for task in self._inflight.values():
+                self.queue.release(task.job_id, task.attempt, "the worker process died")
+            self._inflight.clear()
+            self._restart_executor()
+
+    def _record(self, result: JobResult) -> None:
+        """Commit the catalog row and the job's end in one transaction."""
+        try:
+            with self.queue.db.transaction() as conn:
+                if result.record is not None:
+                    self.catalog.upsert(result.record, conn=conn)
+                ended = self.queue.finish(
+                    conn,
+                    result.job_id,
+                    result.attempt,
+                    result.state,
+                    outcome=result.record.outcome if result.record else None,
+                    error=result.error,
+                )
+                if not ended:
+                    raise _StaleAttemptError
+        except _StaleAttemptError:
+            # The job was re-queued meanwhile; its current attempt records the
+            # same run, so this one is dropped (rolled back).
+            log.info("job %s attempt %s is stale; dropped", result.job_id, result.attempt)
+            return
+        log.info("job %s attempt %s: %s", result.job_id, result.attempt, result.state)
+
+    def _restart_executor(self) -> None:
+        if self._executor is not None:
+            self.backend.stop(self._executor)
+        self._executor = self.backend.make()
+        self._capacity_checked = 0.0

@@ -1,0 +1,450 @@
+"""The persistent job queue (SQLite, WAL).
+
+A job is one trial to simulate. States::
+
+    queued -> running -> done | failed | cancelled
+    queued -> cancelled
+
+Jobs are claimed highest ``priority`` first, then in submission order, so an
+interactive run (priority :data:`PRIORITY_INTERACTIVE`) overtakes the queued
+points of a sweep (:data:`PRIORITY_SWEEP`). Every claim increments ``attempt``;
+updates from a worker carry the attempt they were started with and are ignored
+if the job has since been re-queued (a stale worker cannot overwrite a newer
+attempt). At start-up :meth:`JobQueue.recover` puts jobs found ``running`` back
+in the queue: their run id is fixed per job, so the re-run overwrites the same
+file and the same catalog row.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sqlite3
+import time
+import uuid
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from declab.spec import ExperimentSpec
+from declab.store.sqlite import Database
+
+__all__ = [
+    "JOB_ID_PATTERN",
+    "JOB_SCHEMA",
+    "PRIORITY_INTERACTIVE",
+    "PRIORITY_SWEEP",
+    "SWEEP_ID_PATTERN",
+    "TERMINAL_STATES",
+    "Job",
+    "JobQueue",
+    "JobState",
+    "new_job_id",
+    "new_sweep_id",
+    "run_id_for_job",
+    "validate_job_id",
+    "validate_sweep_id",
+]
+
+JobState = Literal["queued", "running", "done", "failed", "cancelled"]
+TERMINAL_STATES: frozenset[str] = frozenset({"done", "failed", "cancelled"})
+
+PRIORITY_INTERACTIVE = 10
+PRIORITY_SWEEP = 0
+
+JOB_ID_PATTERN = r"^job_[0-9a-f]{32}$"
+SWEEP_ID_PATTERN = r"^sweep_[0-9a-f]{32}$"
+_JOB_ID = re.compile(JOB_ID_PATTERN)
+_SWEEP_ID = re.compile(SWEEP_ID_PATTERN)
+
+JOB_SCHEMA = """
+CREATE TABLE IF NOT EXISTS sweeps (
+    sweep_id    TEXT PRIMARY KEY,
+    owner       TEXT NOT NULL,
+    created_at  REAL NOT NULL,
+    n_points    INTEGER NOT NULL,
+    request     TEXT NOT NULL
+);
+CREATE TABLE IF NOT EXISTS jobs (
+    seq              INTEGER PRIMARY KEY AUTOINCREMENT,
+    job_id           TEXT NOT NULL UNIQUE,
+    run_id           TEXT NOT NULL UNIQUE,
+    owner            TEXT NOT NULL,
+    kind             TEXT NOT NULL,
+    sweep_id         TEXT REFERENCES sweeps (sweep_id),
+    priority         INTEGER NOT NULL,
+    state            TEXT NOT NULL,
+    progress         REAL NOT NULL DEFAULT 0,
+    attempt          INTEGER NOT NULL DEFAULT 0,
+    cancel_requested INTEGER NOT NULL DEFAULT 0,
+    spec             TEXT NOT NULL,
+    outcome          TEXT,
+    error            TEXT,
+    created_at       REAL NOT NULL,
+    started_at       REAL,
+    finished_at      REAL,
+    updated_at       REAL NOT NULL
+);
+CREATE INDEX IF NOT EXISTS jobs_ready ON jobs (state, priority DESC, seq);
+CREATE INDEX IF NOT EXISTS jobs_sweep ON jobs (sweep_id);
+"""
+
+
+def new_job_id() -> str:
+    """A fresh random job id."""
+    return f"job_{uuid.uuid4().hex}"
+
+
+def new_sweep_id() -> str:
+    """A fresh random sweep id."""
+    return f"sweep_{uuid.uuid4().hex}"
+
+
+def validate_job_id(job_id: str) -> str:
+    """Return ``job_id`` if it matches :data:`JOB_ID_PATTERN`, else raise ValueError."""
+    if not _JOB_ID.fullmatch(job_id):
+        raise ValueError(f"job_id = {job_id!r} is invalid: must match {JOB_ID_PATTERN}")
+    return job_id
+
+
+def validate_sweep_id(sweep_id: str) -> str:
+    """Return ``sweep_id`` if it matches :data:`SWEEP_ID_PATTERN`, else raise ValueError."""
+    if not _SWEEP_ID.fullmatch(sweep_id):
+        raise ValueError(f"sweep_id = {sweep_id!r} is invalid: must match {SWEEP_ID_PATTERN}")
+    return sweep_id
+
+
+def run_id_for_job(job_id: str) -> str:
+    """The run a job produces: fixed per job, so a re-run replaces, never duplicates."""
+    return "run_" + validate_job_id(job_id)[len("job_") :]
+
+
+@dataclass(frozen=True)
+class Job:
+    """One row of the queue."""
+
+    job_id: str
+    run_id: str
+    owner: str
+    kind: str
+    sweep_id: str | None
+    priority: int
+    state: JobState
+    progress: float
+    attempt: int
+    cancel_requested: bool
+    spec: dict[str, Any]
+    outcome: str | None
+    error: str | None
+    created_at: float
+    started_at: float | None
+    finished_at: float | None
+    updated_at: float
+
+    @classmethod
+    def from_row(cls, row: sqlite3.Row) -> Job:
+        """Decode a queue row."""
+        return cls(
+            job_id=row["job_id"],
+            run_id=row["run_id"],
+            owner=row["owner"],
+            kind=row["kind"],
+            sweep_id=row["sweep_id"],
+            priority=row["priority"],
+            state=row["state"],
+            progress=row["progress"],
+            attempt=row["attempt"],
+            cancel_requested=bool(row["cancel_requested"]),
+            spec=json.loads(row["spec"]),
+            outcome=row["outcome"],
+            error=row["error"],
+            created_at=row["created_at"],
+            started_at=row["started_at"],
+            finished_at=row["finished_at"],
+            updated_at=row["updated_at"],
+        )
+
+    @property
+    def terminal(self) -> bool:
+        """Whether the job has ended (done, failed or cancelled)."""
+        return self.state in TERMINAL_STATES
+
+
+class JobQueue:
+    """Jobs in the shared SQLite database."""
+
+    def __init__(self, db: Database, *, max_attempts: int = 3) -> None:
+        self.db = db
+        self.max_attempts = max_attempts
+
+    def create_schema(self) -> None:
+        """Create the tables and indexes if they are missing."""
+        self.db.execute_script(JOB_SCHEMA)
+
+    # ------------------------------------------------------------ submit
+    def submit(
+        self,
+        specs: Sequence[ExperimentSpec],
+        *,
+        owner: str,
+        kind: Literal["run", "sweep_point"] = "run",
+        priority: int = PRIORITY_INTERACTIVE,
+        sweep_id: str | None = None,
+        sweep_request: dict[str, Any] | None = None,
+    ) -> list[str]:
+        """Queue one job per spec in one transaction; returns the job ids in order.
+
+        With ``sweep_id`` the sweep row is created first (``sweep_request``: the
+        request as submitted, kept for provenance).
+        """
+        now = time.time()
+        job_ids = [new_job_id() for _ in specs]
+        rows = [
+            (
+                job_id,
+                run_id_for_job(job_id),
+                owner,
+                kind,
+                sweep_id,
+                priority,
+                spec.model_dump_json(),
+                now,
+                now,
+            )
+            for job_id, spec in zip(job_ids, specs, strict=True)
+        ]
+        with self.db.transaction() as conn:
+            if sweep_id is not None:
+                conn.execute(
+                    "INSERT INTO sweeps (sweep_id, owner, created_at, n_points, request) "
+                    "VALUES (?, ?, ?, ?, ?)",
+                    (sweep_id, owner, now, len(specs), json.dumps(sweep_request or {})),
+                )
+            conn.executemany(
+                "INSERT INTO jobs (job_id, run_id, owner, kind, sweep_id, priority, state, "
+                "spec, created_at, updated_at) VALUES (?, ?, ?, ?, ?, ?, 'queued', ?, ?, ?)",
+                rows,
+            )
+        return job_ids
+
+    # ------------------------------------------------------------- claim
+    def claim(self) -> Job | None:
+        """Move the next queued job to ``running`` (attempt + 1) and return it."""
+        now = time.time()
+        with self.db.transaction() as conn:
+            row = conn.execute(
+                "SELECT seq FROM jobs WHERE state = 'queued' ORDER BY priority DESC, seq LIMIT 1"
+            ).fetchone()
+            if row is None:
+                return None
+            conn.execute(
+                "UPDATE jobs SET state = 'running', attempt = attempt + 1, progress = 0, "
+                "started_at = ?, updated_at = ? WHERE seq = ?",
+                (now, now, row["seq"]),
+            )
+            claimed = conn.execute("SELECT * FROM jobs WHERE seq = ?", (row["seq"],)).fetchone()
+        return Job.from_row(claimed)
+
+    # ---------------------------------------------------- worker updates
+    def set_progress(
+        self, job_id: str, attempt: int, fraction: float, conn: sqlite3.Connection | None = None
+    ) -> None:
+        """Record progress of a running attempt (ignored for a stale attempt)."""
+        sql = (
+            "UPDATE jobs SET progress = ?, updated_at = ? "
+            "WHERE job_id = ? AND attempt = ? AND state = 'running'"
+        )
+        args = (min(max(float(fraction), 0.0), 1.0), time.time(), job_id, attempt)
+        if conn is not None:
+            conn.execute(sql, args)
+            return
+        with self.db.session() as own:
+            own.execute(sql, args)
+
+    def should_stop(
+        self, job_id: str, attempt: int, conn: sqlite3.Connection | None = None
+    ) -> bool:
+        """Whether a worker running ``attempt`` must stop: the job was cancelled,
+        re-queued since (a newer attempt exists), or deleted."""
+        sql = "SELECT cancel_requested, attempt FROM jobs WHERE job_id = ?"
+        if conn is not None:
+            row = conn.execute(sql, (job_id,)).fetchone()
+        else:
+            with self.db.session() as own:
+                row = own.execute(sql, (job_id,)).fetchone()
+        return row is None or bool(row["cancel_requested"]) or row["attempt"] != attempt
+
+    def finish(
+        self,
+        conn: sqlite3.Connection,
+        job_id: str,
+        attempt: int,
+        state: Literal["done", "failed", "cancelled"],
+        *,
+        outcome: str | None = None,
+        error: str | None = None,
+    ) -> bool:
+        """End a running attempt inside the caller's transaction.
+
+        Returns ``False`` (and changes nothing) if the job is no longer running
+        this attempt, so a job ends exactly once.
+        """
+        now = time.time()
+        cur = conn.execute(
+            "UPDATE jobs SET state = ?, outcome = ?, error = ?, finished_at = ?, updated_at = ?, "
+            "progress = CASE WHEN ? = 'done' THEN 1.0 ELSE progress END "
+            "WHERE job_id = ? AND attempt = ? AND state = 'running'",
+            (state, outcome, error, now, now, state, job_id, attempt),
+        )
+        return cur.rowcount == 1
+
+    def release(self, job_id: str, attempt: int, reason: str) -> JobState | None:
+        """Give a running attempt back to the queue (its worker died).
+
+        A job that has used up ``max_attempts`` fails with ``reason`` instead.
+        Returns the new state, or ``None`` for a stale attempt.
+        """
+        now = time.time()
+        with self.db.transaction() as conn:
+            row = conn.execute(
+                "SELECT attempt, cancel_requested FROM jobs "
+                "WHERE job_id = ? AND attempt = ? AND state = 'running'",
+                (job_id, attempt),
+            ).fetchone()
+            if row is None:
+                return None
+            state: JobState
+            if row["cancel_requested"]:
+                state, error = "cancelled", None
+            elif row["attempt"] >= self.max_attempts:
+                state, error = "failed", f"{reason} (after {row['attempt']} attempts)"
+            else:
+                state, error = "queued", None
+            conn.execute(
+                "UPDATE jobs SET state = ?, error = ?, progress = 0, updated_at = ?, "
+                "finished_at = CASE WHEN ? = 'queued' THEN NULL ELSE ? END WHERE job_id = ?",
+                (state, error, now, state, now, job_id),
+            )
+        return state
+
+    def recover(self) -> int:
+        """At start-up: re-queue every job left ``running`` by a previous server.
+
+        Jobs that were being cancelled end ``cancelled``; jobs that have used up
+        their attempts end ``failed``. Returns how many jobs were re-queued.
+        """
+        now = time.time()
+        with self.db.transaction() as conn:
+            conn.execute(
+                "UPDATE jobs SET state = 'cancelled', finished_at = ?, updated_at = ? "
+                "WHERE state = 'running' AND cancel_requested = 1",
+                (now, now),
+            )
+            conn.execute(
+                "UPDATE jobs SET state = 'failed', finished_at = ?, updated_at = ?, error = "
+                "'interrupted ' || attempt || ' times (server or worker stopped)' "
+                "WHERE state = 'running' AND attempt >= ?",
+                (now, now, self.max_attempts),
+            )
+            cur = conn.execute(
+                "UPDATE jobs SET state = 'queued', progress = 0, updated_at = ? "
+                "WHERE state = 'running'",
+                (now,),
+            )
+        return cur.rowcount
+
+    # ------------------------------------------------------------ cancel
+    def request_cancel(self, job_id: str) -> Job | None:
+        """Cancel a job: a queued job ends at once, a running one is flagged for its worker.
+
+        A job that has already ended is left as it is. Returns the job after the
+        change, or ``None`` if there is no such job.
+        """
+        now = time.time()
+        with self.db.transaction() as conn:
+            conn.execute(
+                "UPDATE jobs SET state = 'cancelled', cancel_requested = 1, finished_at = ?, "
+                "updated_at = ? WHERE job_id = ? AND state = 'queued'",
+                (now, now, job_id),
+            )
+            conn.execute(
+                "UPDATE jobs SET cancel_requested = 1, updated_at = ? "
+                "WHERE job_id = ? AND state = 'running'",
+                (now, job_id),
+            )
+            row = conn.execute("SELECT * FROM jobs WHERE job_id = ?", (job_id,)).fetchone()
+        return None if row is None else Job.from_row(row)
+
+    def cancel_sweep(self, sweep_id: str) -> int:
+        """Cancel every unfinished job of a sweep; returns how many were affected."""
+        now = time.time()
+        with self.db.transaction() as conn:
+            queued = conn.execute(
+                "UPDATE jobs SET state = 'cancelled', cancel_requested = 1, finished_at = ?, "
+                "updated_at = ? WHERE sweep_id = ? AND state = 'queued'",
+                (now, now, sweep_id),
+            ).rowcount
+            running = conn.execute(
+                "UPDATE jobs SET cancel_requested = 1, updated_at = ? "
+                "WHERE sweep_id = ? AND state = 'running'",
+                (now, sweep_id),
+            ).rowcount
+        return int(queued + running)
+
+    # -------------------------------------------------------------- read
+    def get(self, job_id: str) -> Job | None:
+        """One job, or ``None``."""
+        with self.db.session() as conn:
+            row = conn.execute("SELECT * FROM jobs WHERE job_id = ?", (job_id,)).fetchone()
+        return None if row is None else Job.from_row(row)
+
+    def list_jobs(
+        self,
+        *,
+        sweep_id: str | None = None,
+        owner: str | None = None,
+        state: str | None = None,
+        limit: int = 100,
+        offset: int = 0,
+    ) -> tuple[int, list[Job]]:
+        """Jobs in submission order: ``(total matches, one page)``."""
+        clauses, args = [], []
+        for column, value in (("sweep_id", sweep_id), ("owner", owner), ("state", state)):
+            if value is not None:
+                clauses.append(f"{column} = ?")
+                args.append(value)
+        where = f"WHERE {' AND '.join(clauses)}" if clauses else ""
+        with self.db.session() as conn:
+            total = conn.execute(f"SELECT COUNT(*) FROM jobs {where}", args).fetchone()[0]
+            rows = conn.execute(
+                f"SELECT * FROM jobs {where} ORDER BY seq LIMIT ? OFFSET ?",
+                [*args, limit, offset],
+            ).fetchall()
+        return int(total), [Job.from_row(r) for r in rows]
+
+    def counts(self, sweep_id: str | None = None) -> dict[str, int]:
+        """Number of jobs per state (all five states present)."""
+        sql = "SELECT state, COUNT(*) AS n FROM jobs"
+        args: tuple[str, ...] = ()
+        if sweep_id is not None:
+            sql += " WHERE sweep_id = ?"
+            args = (sweep_id,)
+        with self.db.session() as conn:
+            rows = conn.execute(sql + " GROUP BY state", args).fetchall()
+        out = dict.fromkeys(("queued", "running", "done", "failed", "cancelled"), 0)
+        out.update({r["state"]: int(r["n"]) for r in rows})
+        return out
+
+    def sweep(self, sweep_id: str) -> dict[str, Any] | None:
+        """The sweep row (owner, size, request), or ``None``."""
+        with self.db.session() as conn:
+            row = conn.execute("SELECT * FROM sweeps WHERE sweep_id = ?", (sweep_id,)).fetchone()
+        if row is None:
+            return None
+        return {
+            "sweep_id": row["sweep_id"],
+            "owner": row["owner"],
+            "created_at": row["created_at"],
+            "n_points": row["n_points"],
+            "request": json.loads(row["request"]),
+        }

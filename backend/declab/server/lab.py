@@ -1,0 +1,122 @@
+"""The lab: the server's services (database, queue, catalog, store, keys,
+presets, dispatcher) built from one :class:`Settings` and opened together.
+
+Opening the lab is where restart safety happens: temporary files of a crashed
+write are removed and jobs left ``running`` are re-queued before any worker
+starts.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+from declab.server.auth import ApiKeys
+from declab.server.dispatcher import Dispatcher, ExecutorBackend, dask_backend, local_backend
+from declab.server.jobs import JobQueue
+from declab.server.presets import PresetLibrary
+from declab.server.settings import Settings
+from declab.server.worker import JobFunction, execute_job
+from declab.store.catalog import RunCatalog
+from declab.store.runs import RunStore
+from declab.store.sqlite import Database
+
+__all__ = ["Lab", "backend_for"]
+
+log = logging.getLogger(__name__)
+
+
+def backend_for(settings: Settings) -> ExecutorBackend | None:
+    """The executor backend the settings ask for (``None``: run no jobs)."""
+    if settings.dask_scheduler:
+        return dask_backend(settings.dask_scheduler)
+    if settings.workers > 0:
+        return local_backend(settings.workers)
+    return None
+
+
+@dataclass
+class Lab:
+    """Everything the routes and the dispatcher share."""
+
+    settings: Settings
+    db: Database
+    queue: JobQueue
+    catalog: RunCatalog
+    store: RunStore
+    keys: ApiKeys
+    presets: PresetLibrary
+    dispatcher: Dispatcher | None = None
+
+    @classmethod
+    def open(
+        cls,
+        settings: Settings,
+        *,
+        backend: ExecutorBackend | None = None,
+        job_function: JobFunction = execute_job,
+        run_jobs: bool = True,
+    ) -> Lab:
+        """Create the schema, clean up after a crash and build the dispatcher.
+
+        ``backend`` defaults to :func:`backend_for`; ``run_jobs=False`` builds
+        no dispatcher (jobs queue but do not run: API-only tests).
+        """
+        settings.data_root.mkdir(parents=True, exist_ok=True)
+        db = Database(settings.db_path)
+        queue = JobQueue(db, max_attempts=settings.max_attempts)
+        catalog = RunCatalog(db)
+        keys = ApiKeys(db)
+        for part in (queue, catalog, keys):
+            part.create_schema()
+        store = RunStore(settings.resolved_store_uri)
+        lab = cls(
+            settings=settings,
+            db=db,
+            queue=queue,
+            catalog=catalog,
+            store=store,
+            keys=keys,
+            presets=PresetLibrary(settings.presets_dir),
+        )
+        if run_jobs:
+            chosen = backend if backend is not None else backend_for(settings)
+            if chosen is not None:
+                lab.dispatcher = Dispatcher(
+                    queue,
+                    catalog,
+                    chosen,
+                    db_path=str(settings.db_path),
+                    store_uri=settings.resolved_store_uri,
+                    job_function=job_function,
+                )
+        return lab
+
+    def start(self) -> None:
+        """Recover from a previous crash, then start running jobs."""
+        removed = self.store.remove_partial_files()
+        requeued = self.queue.recover()
+        if removed or requeued:
+            log.warning("recovered: %d partial files removed, %d jobs re-queued", removed, requeued)
+        if self.dispatcher is not None:
+            self.dispatcher.start()
+
+    def stop(self) -> None:
+        """Stop running jobs (unfinished ones resume at the next start)."""
+        if self.dispatcher is not None:
+            self.dispatcher.stop()
+
+    def notify(self) -> None:
+        """Wake the dispatcher after jobs were queued."""
+        if self.dispatcher is not None:
+            self.dispatcher.notify()
+
+    @property
+    def executor_name(self) -> str:
+        """``local``, ``dask`` or ``none``."""
+        return self.dispatcher.backend.name if self.dispatcher else "none"
+
+    @property
+    def worker_count(self) -> int:
+        """How many jobs run at once."""
+        return self.dispatcher.capacity if self.dispatcher is not None else 0

@@ -1,0 +1,14 @@
+"""The REST API's routers, one module per resource, all under ``/api``.
+
+Routes validate, enqueue and read; they never simulate.
+"""
+
+from fastapi import APIRouter
+
+from declab.server.routes import compare, health, jobs, presets, runs, sweeps
+
+__all__ = ["api_router"]
+
+api_router = APIRouter(prefix="/api")
+for module in (runs, jobs, sweeps, compare, presets, health):
+    api_router.include_router(module.router)

@@ -1,0 +1,236 @@
+"""``/api/runs``: submit a run, search the catalog, read a run's traces, spec and metrics."""
+
+from __future__ import annotations
+
+import io
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, HTTPException, Path, Query, Response, status
+
+from declab.server.deps import CurrentUser, LabDep, forbid_unless_owner, invalid, not_found
+from declab.server.jobs import PRIORITY_INTERACTIVE, run_id_for_job
+from declab.server.lab import Lab
+from declab.server.schemas import JobCreated, MetricsPublic, RunList, RunPublic, TracesJson
+from declab.server.traces import decimate, json_values, unknown
+from declab.spec import ExperimentSpec
+from declab.store.catalog import Filter, RunQuery, RunRecord, parse_filter
+from declab.store.ids import RUN_ID_PATTERN
+from declab.store.runs import StoreError
+from declab.trial_io import write_parquet
+
+__all__ = ["check_limits", "router"]
+
+router = APIRouter(tags=["runs"])
+
+#: Most values (samples x columns) one JSON or CSV traces answer may hold.
+MAX_TRACE_VALUES = 5_000_000
+
+RunIdPath = Annotated[str, Path(pattern=RUN_ID_PATTERN, description="a run id")]
+Outcome = Literal["completed", "fell", "unstable"]
+
+
+def check_limits(lab: Lab, spec: ExperimentSpec, loc: tuple[str | int, ...]) -> None:
+    """422 if the spec passes the server's limits (duration) or cannot be stored."""
+    if spec.duration_s > lab.settings.max_duration_s:
+        raise invalid(
+            (*loc, "duration_s"),
+            f"duration_s = {spec.duration_s} exceeds this server's limit of "
+            f"{lab.settings.max_duration_s} s",
+            spec.duration_s,
+        )
+    try:
+        spec.model_dump_json().encode("utf-8")
+    except (ValueError, UnicodeError) as exc:
+        raise invalid(loc, f"the spec cannot be encoded as UTF-8 JSON: {exc}") from None
+
+
+@router.post("/runs", status_code=status.HTTP_202_ACCEPTED, response_model=JobCreated)
+def submit_run(spec: ExperimentSpec, lab: LabDep, principal: CurrentUser) -> JobCreated:
+    """Queue one interactive run (ahead of queued sweep points); answers the job id."""
+    check_limits(lab, spec, ("body",))
+    (job_id,) = lab.queue.submit(
+        [spec], owner=principal.user, kind="run", priority=PRIORITY_INTERACTIVE
+    )
+    lab.notify()
+    run_id = run_id_for_job(job_id)
+    return JobCreated(
+        job_id=job_id,
+        run_id=run_id,
+        state="queued",
+        links={
+            "job": f"/api/jobs/{job_id}",
+            "events": f"/api/jobs/{job_id}/events",
+            "run": f"/api/runs/{run_id}",
+        },
+    )
+
+
+def _filters(texts: list[str] | None, name: str) -> list[Filter]:
+    out = []
+    for text in texts or []:
+        try:
+            out.append(parse_filter(text, field_name=name))
+        except ValueError as exc:
+            raise invalid(("query", name), str(exc), text) from None
+    return out
+
+
+@router.get("/runs", response_model=RunList)
+def search_runs(
+    lab: LabDep,
+    _principal: CurrentUser,
+    tag: Annotated[list[str] | None, Query(max_length=32, description="has every tag")] = None,
+    protocol: Annotated[str | None, Query(max_length=200)] = None,
+    outcome: Outcome | None = None,
+    owner: Annotated[str | None, Query(max_length=64)] = None,
+    name: Annotated[str | None, Query(max_length=80)] = None,
+    sweep_id: Annotated[str | None, Query(max_length=64)] = None,
+    where: Annotated[
+        list[str] | None,
+        Query(
+            max_length=32,
+            description="parameter filter KEY OP VALUE on dotted spec paths, e.g. "
+            "controller.modules.ankle.kp_mgh>=0.5 (OP: = != < <= > >=)",
+        ),
+    ] = None,
+    metric: Annotated[
+        list[str] | None, Query(max_length=32, description="metric filter, e.g. rms_com_angle<0.01")
+    ] = None,
+    limit: Annotated[int, Query(ge=1, le=1_000)] = 100,
+    offset: Annotated[int, Query(ge=0, le=1_000_000_000)] = 0,
+) -> RunList:
+    """Search the catalog (across the whole lab), newest first."""
+    query = RunQuery(
+        tags=tag or [],
+        protocol=protocol,
+        outcome=outcome,
+        owner=owner,
+        name=name,
+        sweep_id=sweep_id,
+        where=_filters(where, "where"),
+        metrics=_filters(metric, "metric"),
+        limit=limit,
+        offset=offset,
+    )
+    total, records = lab.catalog.search(query)
+    return RunList(
+        total=total, limit=limit, offset=offset, items=[RunPublic.of(r) for r in records]
+    )
+
+
+def _record(lab: Lab, run_id: str) -> RunRecord:
+    record = lab.catalog.get(run_id)
+    if record is None:
+        raise not_found(f"run {run_id}")
+    return record
+
+
+@router.get("/runs/{run_id}", response_model=RunPublic)
+def get_run(run_id: RunIdPath, lab: LabDep, _principal: CurrentUser) -> RunPublic:
+    """One catalog row."""
+    return RunPublic.of(_record(lab, run_id))
+
+
+@router.get("/runs/{run_id}/spec", response_model=ExperimentSpec)
+def get_run_spec(run_id: RunIdPath, lab: LabDep, _principal: CurrentUser) -> dict[str, Any]:
+    """The full spec the run was simulated with (submit it again to repeat the run)."""
+    return _record(lab, run_id).spec
+
+
+@router.get("/runs/{run_id}/metrics", response_model=MetricsPublic)
+def get_run_metrics(run_id: RunIdPath, lab: LabDep, _principal: CurrentUser) -> MetricsPublic:
+    """Outcome and summary metrics."""
+    record = _record(lab, run_id)
+    return MetricsPublic(
+        run_id=run_id, outcome=record.outcome, fall_time=record.fall_time, metrics=record.metrics
+    )
+
+
+_TRACE_RESPONSES: dict[int | str, dict[str, Any]] = {
+    200: {
+        "content": {
+            "text/csv": {"schema": {"type": "string"}},
+            "application/vnd.apache.parquet": {"schema": {"type": "string", "format": "binary"}},
+        },
+        "description": "JSON (default), CSV or the Parquet file",
+    }
+}
+
+
+@router.get("/runs/{run_id}/traces", response_model=TracesJson, responses=_TRACE_RESPONSES)
+def get_run_traces(
+    run_id: RunIdPath,
+    lab: LabDep,
+    _principal: CurrentUser,
+    format: Literal["json", "csv", "parquet"] = "json",
+    columns: Annotated[
+        list[str] | None,
+        Query(max_length=256, description="columns to return (repeat or comma-separate)"),
+    ] = None,
+    every: Annotated[int, Query(ge=1, le=1_000_000, description="keep every n-th sample")] = 1,
+    max_points: Annotated[
+        int | None, Query(ge=2, le=1_000_000, description="decimate to at most this many samples")
+    ] = None,
+) -> Any:
+    """The run's time series. ``time`` is always included; decimation applies to JSON and CSV."""
+    record = _record(lab, run_id)
+    try:
+        available = lab.store.columns(record.path)
+    except StoreError as exc:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, str(exc)) from None
+    wanted = [c.strip() for text in columns or [] for c in text.split(",") if c.strip()]
+    missing = unknown(wanted, available)
+    if missing:
+        raise invalid(("query", "columns"), f"unknown columns {missing}; available: {available}")
+    selected = ["time", *[c for c in dict.fromkeys(wanted) if c != "time"]] if wanted else None
+    if format == "parquet":
+        return _parquet(lab, record, selected)
+    n = record.n_samples
+    if max_points is not None:
+        every = max(every, -(-n // max_points))
+    n_values = -(-n // every) * len(selected or available)
+    if n_values > MAX_TRACE_VALUES:
+        raise invalid(
+            ("query", "max_points"),
+            f"{n_values} values requested; at most {MAX_TRACE_VALUES} per request as "
+            f"{format}: choose columns, set max_points or every, or use format=parquet",
+        )
+    frame = decimate(lab.store.read_frame(record.path, selected), every)
+    if format == "csv":
+        return Response(
+            frame.to_csv(index=False),
+            media_type="text/csv",
+            headers={"Content-Disposition": f'attachment; filename="{run_id}.csv"'},
+        )
+    return TracesJson(
+        run_id=run_id,
+        columns=list(frame.columns),
+        n_samples=n,
+        every=every,
+        data={c: json_values(frame[c].to_numpy()) for c in frame.columns},
+    )
+
+
+def _parquet(lab: Lab, record: RunRecord, selected: list[str] | None) -> Response:
+    if selected is None:
+        payload = lab.store.read_bytes(record.path)
+    else:
+        table = lab.store.read_table(record.path, selected)
+        sink = io.BytesIO()
+        write_parquet(table, sink)
+        payload = sink.getvalue()
+    return Response(
+        payload,
+        media_type="application/vnd.apache.parquet",
+        headers={"Content-Disposition": f'attachment; filename="{record.run_id}.parquet"'},
+    )
+
+
+@router.delete("/runs/{run_id}", status_code=status.HTTP_204_NO_CONTENT)
+def delete_run(run_id: RunIdPath, lab: LabDep, principal: CurrentUser) -> Response:
+    """Delete a run (its owner only): the catalog row first, then the file."""
+    record = _record(lab, run_id)
+    forbid_unless_owner(principal, record.owner, f"run {run_id}")
+    lab.catalog.delete(run_id)
+    lab.store.delete(record.path)
+    return Response(status_code=status.HTTP_204_NO_CONTENT)

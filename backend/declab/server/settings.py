@@ -1,0 +1,106 @@
+"""The lab server's settings: one object, read from arguments or ``DECLAB_*`` variables.
+
+Every limit the server enforces (run duration, sweep size, request size) and
+every place it writes (data root, store URI) is a field here, so a deployment
+changes behaviour only through this object.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import os
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+__all__ = ["Settings", "default_data_root", "default_presets_dir", "is_loopback"]
+
+_REPO_ROOT = Path(__file__).resolve().parents[3]
+
+
+def _in_repo() -> bool:
+    return (_REPO_ROOT / "pyproject.toml").is_file()
+
+
+def default_data_root() -> Path:
+    """``storage/`` at the repository root (a source checkout), else ``./storage``."""
+    return (_REPO_ROOT if _in_repo() else Path.cwd()) / "storage"
+
+
+def default_presets_dir() -> Path:
+    """``experiments/`` at the repository root (a source checkout), else ``./experiments``."""
+    return (_REPO_ROOT if _in_repo() else Path.cwd()) / "experiments"
+
+
+def is_loopback(host: str) -> bool:
+    """Whether binding to ``host`` only accepts connections from this machine."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+class Settings(BaseSettings):
+    """Configuration of one lab server (and its workers)."""
+
+    model_config = SettingsConfigDict(env_prefix="DECLAB_", extra="forbid")
+
+    data_root: Path = Field(
+        default_factory=default_data_root,
+        description="directory of the SQLite database (jobs, catalog, keys) and, "
+        "by default, the run files",
+    )
+    store_uri: str | None = Field(
+        default=None,
+        description="where run files go: a local path or a pyarrow URI such as s3://bucket/runs; "
+        "default: <data_root>/runs",
+    )
+    presets_dir: Path = Field(default_factory=default_presets_dir)
+    workers: int = Field(
+        default_factory=lambda: os.cpu_count() or 1,
+        ge=0,
+        le=256,
+        description="local worker processes (0: accept jobs but run none)",
+    )
+    dask_scheduler: str | None = Field(
+        default=None, description="address of a Dask scheduler; when set, jobs run on that cluster"
+    )
+    max_duration_s: float = Field(
+        default=600.0, gt=0, le=3_600, description="longest trial accepted"
+    )
+    max_sweep_size: int = Field(
+        default=1_000, ge=1, le=100_000, description="most points in one sweep"
+    )
+    max_request_bytes: int = Field(default=1_000_000, ge=1_024, le=100_000_000)
+    host: str = "127.0.0.1"
+    port: int = Field(default=8000, ge=0, le=65_535)
+    auth: Literal["auto", "on", "off"] = Field(
+        default="auto", description="auto: on unless the server is bound to a loopback address"
+    )
+    max_attempts: int = Field(
+        default=3,
+        ge=1,
+        le=100,
+        description="starts of one job (crashed workers, restarts) before it fails",
+    )
+
+    @property
+    def auth_enabled(self) -> bool:
+        """Whether requests need an API key."""
+        if self.auth == "auto":
+            return not is_loopback(self.host)
+        return self.auth == "on"
+
+    @property
+    def db_path(self) -> Path:
+        """The SQLite database shared by jobs, catalog and API keys."""
+        return self.data_root / "declab.sqlite"
+
+    @property
+    def resolved_store_uri(self) -> str:
+        """The run store location, defaulting to ``<data_root>/runs``."""
+        return self.store_uri or str(self.data_root / "runs")

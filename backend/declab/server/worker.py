@@ -1,0 +1,284 @@
+"""What a worker process does with one job: simulate, write the run file, report.
+
+This module runs inside long-lived worker processes (a local process pool or
+Dask workers). It never imports FastAPI. :func:`execute_job` takes a picklable
+:class:`JobTask`, calls :func:`declab.experiment.run_experiment`, writes the
+trial atomically to the run store, and returns a :class:`JobResult` that the
+dispatcher commits (catalog row and job state in one transaction). Progress
+goes straight to the job's row; the same progress callback checks, a few times
+a second, whether the job was cancelled and then raises :class:`JobCancelled`
+out of the simulation.
+
+Everything a process can keep between jobs (the SQLite connection, the run
+store, the imported and compiled simulation code) is kept in module globals, so
+a worker pays for start-up once, not per job.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sqlite3
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib import metadata as importlib_metadata
+from typing import Any, Literal
+
+import pandas as pd
+
+from declab.server.jobs import JobQueue
+from declab.spec import ExperimentSpec
+from declab.store.catalog import RunRecord
+from declab.store.flatten import flatten
+from declab.store.runs import RunStore
+from declab.store.sqlite import Database
+from declab.version import __version__
+
+__all__ = [
+    "JobCancelled",
+    "JobFunction",
+    "JobResult",
+    "JobTask",
+    "execute_job",
+    "package_versions",
+    "worker_init",
+]
+
+log = logging.getLogger(__name__)
+
+#: Seconds between progress writes and between cancellation checks.
+PROGRESS_INTERVAL_S = 0.25
+CANCEL_CHECK_INTERVAL_S = 0.1
+
+
+class JobCancelled(Exception):  # noqa: N818  (the name the core contract uses)
+    """Raised from the progress callback to stop a trial whose job was cancelled."""
+
+
+@dataclass(frozen=True)
+class JobTask:
+    """Everything a worker needs for one attempt of one job (picklable)."""
+
+    job_id: str
+    run_id: str
+    attempt: int
+    owner: str
+    spec: dict[str, Any]
+    db_path: str
+    store_uri: str
+    sweep_id: str | None = None
+
+
+@dataclass(frozen=True)
+class JobResult:
+    """What became of one attempt."""
+
+    job_id: str
+    attempt: int
+    state: Literal["done", "failed", "cancelled"]
+    record: RunRecord | None = None
+    error: str | None = None
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+#: The signature of a job function (injectable into the dispatcher for tests).
+JobFunction = Callable[[JobTask], JobResult]
+
+
+# ----------------------------------------------------------- process state
+_connections: dict[str, sqlite3.Connection] = {}
+_stores: dict[str, RunStore] = {}
+
+
+def _connection(db_path: str) -> sqlite3.Connection:
+    conn = _connections.get(db_path)
+    if conn is None:
+        conn = Database(db_path).connect()
+        _connections[db_path] = conn
+    return conn
+
+
+def _store(uri: str) -> RunStore:
+    store = _stores.get(uri)
+    if store is None:
+        store = RunStore(uri)
+        _stores[uri] = store
+    return store
+
+
+def worker_init(parent_pid: int | None = None, warm: bool = True) -> None:
+    """Initialise a local worker process.
+
+    Starts a watchdog that ends this process when the server that started it
+    dies (a killed server must not leave workers behind that finish stale
+    attempts), and imports the simulation up front (``warm``). The MuJoCo
+    model and the compiled controller kernels are then built by the first job
+    and stay cached in this process for every later one.
+    """
+    parent = parent_pid if parent_pid is not None else os.getppid()
+
+    def watch() -> None:
+        while True:
+            time.sleep(0.5)
+            if os.getppid() != parent:
+                os._exit(3)
+
+    threading.Thread(target=watch, name="declab-parent-watchdog", daemon=True).start()
+    if warm:
+        import declab.experiment  # noqa: F401  (imported once per process)
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of declab and MuJoCo (from package metadata; nothing is imported)."""
+    try:
+        mujoco = importlib_metadata.version("mujoco")
+    except importlib_metadata.PackageNotFoundError:
+        mujoco = "unknown"
+    return {"declab": __version__, "mujoco": mujoco}
+
+
+class _Progress:
+    """The progress callback handed to ``run_experiment``: records progress and
+    raises :class:`JobCancelled` once the job should stop (both throttled)."""
+
+    def __init__(self, task: JobTask, conn: sqlite3.Connection) -> None:
+        self.task = task
+        self.conn = conn
+        self.queue = JobQueue(Database(task.db_path))
+        self.last_write = 0.0
+        self.last_check = 0.0
+
+    def __call__(self, fraction: float) -> None:
+        now = time.monotonic()
+        job_id, attempt = self.task.job_id, self.task.attempt
+        if now - self.last_check >= CANCEL_CHECK_INTERVAL_S:
+            self.last_check = now
+            if self.queue.should_stop(job_id, attempt, conn=self.conn):
+                raise JobCancelled(job_id)
+        if now - self.last_write >= PROGRESS_INTERVAL_S:
+            self.last_write = now
+            self.queue.set_progress(job_id, attempt, fraction, conn=self.conn)
+
+
+def _summary_metrics(data: pd.DataFrame) -> dict[str, float]:
+    """Summary metrics from :mod:`declab.analysis`, or none while it does not exist."""
+    summary_metrics = _find_summary_metrics()
+    if summary_metrics is None:
+        return {}
+    try:
+        metrics = summary_metrics(data)
+    except Exception:  # a metric bug must not lose the trial
+        log.exception("summary_metrics failed; the run is recorded without metrics")
+        return {}
+    return {str(k): float(v) for k, v in metrics.items() if _finite(v)}
+
+
+def _find_summary_metrics() -> Callable[[pd.DataFrame], dict[str, float]] | None:
+    import importlib
+
+    for module_name in ("declab.analysis", "declab.analysis.sway"):
+        try:
+            module = importlib.import_module(module_name)
+        except ImportError:
+            continue
+        fn = getattr(module, "summary_metrics", None)
+        if callable(fn):
+            return fn
+    return None
+
+
+def _finite(value: Any) -> bool:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return False
+    return v == v and v not in (float("inf"), float("-inf"))
+
+
+def execute_job(task: JobTask) -> JobResult:
+    """Run one attempt of one job. Never raises: every ending is a :class:`JobResult`."""
+    from declab.experiment import run_experiment
+
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    try:
+        spec = ExperimentSpec.model_validate(task.spec)
+        progress = _Progress(task, _connection(task.db_path))
+        trial = run_experiment(spec, progress=progress)
+        timings["simulate_s"] = time.perf_counter() - t0
+    except JobCancelled:
+        return JobResult(task.job_id, task.attempt, "cancelled")
+    except Exception as exc:
+        detail = "".join(traceback.format_exception(exc)[-20:])
+        return JobResult(task.job_id, task.attempt, "failed", error=f"{exc!r}\n{detail}")
+
+    try:
+        record = _record(task, spec, trial.data, trial.metadata, trial.outcome, trial.fall_time)
+    except Exception as exc:
+        detail = "".join(traceback.format_exception(exc)[-20:])
+        return JobResult(
+            task.job_id, task.attempt, "failed", error=f"storing the run failed: {exc!r}\n{detail}"
+        )
+    timings["total_s"] = time.perf_counter() - t0
+    return JobResult(task.job_id, task.attempt, "done", record=record, timings=timings)
+
+
+def _record(
+    task: JobTask,
+    spec: ExperimentSpec,
+    data: pd.DataFrame,
+    trial_metadata: dict[str, Any],
+    outcome: str,
+    fall_time: float | None,
+) -> RunRecord:
+    versions = {**package_versions(), **_trial_versions(trial_metadata)}
+    spec_json = spec.model_dump(mode="json")
+    created_at = time.time()
+    file_metadata = {
+        "run_id": task.run_id,
+        "job_id": task.job_id,
+        "sweep_id": task.sweep_id,
+        "owner": task.owner,
+        "created_at": created_at,
+        "spec": spec_json,
+        "outcome": outcome,
+        "fall_time": fall_time,
+        "seed": spec.seed,
+        "versions": versions,
+        "trial": trial_metadata,
+    }
+    path = _store(task.store_uri).write(task.run_id, spec.protocol, data, file_metadata)
+    return RunRecord(
+        run_id=task.run_id,
+        job_id=task.job_id,
+        sweep_id=task.sweep_id,
+        owner=task.owner,
+        name=spec.name,
+        protocol=spec.protocol,
+        outcome=outcome,
+        fall_time=fall_time,
+        seed=spec.seed,
+        duration_s=spec.duration_s,
+        n_samples=len(data),
+        path=path,
+        created_at=created_at,
+        declab_version=versions.get("declab", __version__),
+        mujoco_version=versions.get("mujoco", "unknown"),
+        spec=spec_json,
+        params=flatten(spec_json),
+        tags=list(spec.tags),
+        metrics=_summary_metrics(data),
+    )
+
+
+def _trial_versions(trial_metadata: dict[str, Any]) -> dict[str, str]:
+    """``{"declab": ..., "mujoco": ...}`` from the trial's ``<package>_version`` keys."""
+    suffix = "_version"
+    return {
+        key[: -len(suffix)]: str(value)
+        for key, value in trial_metadata.items()
+        if key.endswith(suffix) and value is not None
+    }

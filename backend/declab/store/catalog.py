@@ -1,0 +1,268 @@
+"""The run catalog: one SQLite row per run, searchable by tag, protocol, outcome,
+owner, sweep, parameter ranges and metric ranges.
+
+Each row keeps the spec flattened to dotted keys (``params``, a JSON object),
+the tags (a JSON list) and the summary metrics (a JSON object); filters use
+SQLite's JSON functions, so any spec field is filterable without a schema
+change. Inserts are upserts keyed by run id: recording the same run twice (a
+job re-run after a crash) leaves one row.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import sqlite3
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from declab.store.flatten import Scalar
+from declab.store.ids import validate_run_id
+from declab.store.sqlite import Database
+
+__all__ = ["CATALOG_SCHEMA", "Filter", "RunCatalog", "RunQuery", "RunRecord", "parse_filter"]
+
+CATALOG_SCHEMA = """
+CREATE TABLE IF NOT EXISTS runs (
+    run_id          TEXT PRIMARY KEY,
+    job_id          TEXT,
+    sweep_id        TEXT,
+    owner           TEXT NOT NULL,
+    name            TEXT NOT NULL,
+    protocol        TEXT NOT NULL,
+    outcome         TEXT NOT NULL,
+    fall_time       REAL,
+    seed            INTEGER NOT NULL,
+    duration_s      REAL NOT NULL,
+    n_samples       INTEGER NOT NULL,
+    path            TEXT NOT NULL,
+    created_at      REAL NOT NULL,
+    declab_version  TEXT NOT NULL,
+    mujoco_version  TEXT NOT NULL,
+    spec            TEXT NOT NULL,
+    params          TEXT NOT NULL,
+    tags            TEXT NOT NULL,
+    metrics         TEXT NOT NULL
+);
+CREATE INDEX IF NOT EXISTS runs_protocol ON runs (protocol);
+CREATE INDEX IF NOT EXISTS runs_outcome ON runs (outcome);
+CREATE INDEX IF NOT EXISTS runs_created ON runs (created_at);
+CREATE INDEX IF NOT EXISTS runs_sweep ON runs (sweep_id);
+"""
+
+_COLUMNS = (
+    "run_id",
+    "job_id",
+    "sweep_id",
+    "owner",
+    "name",
+    "protocol",
+    "outcome",
+    "fall_time",
+    "seed",
+    "duration_s",
+    "n_samples",
+    "path",
+    "created_at",
+    "declab_version",
+    "mujoco_version",
+    "spec",
+    "params",
+    "tags",
+    "metrics",
+)
+_JSON_COLUMNS = {"spec", "params", "tags", "metrics"}
+
+Op = Literal["=", "!=", "<", "<=", ">", ">="]
+_FILTER = re.compile(
+    r"^(?P<key>[A-Za-z0-9_][A-Za-z0-9_.]{0,199})(?P<op><=|>=|!=|=|<|>)(?P<value>.{1,200})$"
+)
+
+
+@dataclass(frozen=True)
+class Filter:
+    """One condition on a flattened parameter or a metric: ``key op value``."""
+
+    key: str
+    op: Op
+    value: float | str
+
+
+def parse_filter(text: str, *, field_name: str = "where") -> Filter:
+    """Parse ``controller.modules.ankle.kp_mgh>=0.5`` (or ``body.chain=humanoid``).
+
+    Numeric values compare numerically; text values allow only ``=`` and ``!=``.
+    Raises ValueError naming ``field_name`` when the text is malformed.
+    """
+    m = _FILTER.fullmatch(text.strip())
+    if not m:
+        raise ValueError(
+            f"{field_name} = {text!r} is invalid: expected KEY OP VALUE with OP one of "
+            "=, !=, <, <=, >, >= (e.g. controller.modules.ankle.kp_mgh>=0.5)"
+        )
+    key, op, raw = m["key"], m["op"], m["value"]
+    value: float | str
+    try:
+        value = float(raw)
+        if not math.isfinite(value):
+            raise ValueError
+    except ValueError:
+        if raw in {"true", "false"}:
+            value = 1.0 if raw == "true" else 0.0
+        else:
+            if op not in {"=", "!="}:
+                raise ValueError(
+                    f"{field_name} = {text!r} is invalid: {op} needs a number"
+                ) from None
+            value = raw
+    return Filter(key=key, op=op, value=value)  # type: ignore[arg-type]
+
+
+@dataclass
+class RunRecord:
+    """One catalog row (the JSON columns decoded)."""
+
+    run_id: str
+    owner: str
+    name: str
+    protocol: str
+    outcome: str
+    seed: int
+    duration_s: float
+    n_samples: int
+    path: str
+    created_at: float
+    declab_version: str
+    mujoco_version: str
+    spec: dict[str, Any]
+    params: dict[str, Scalar]
+    tags: list[str] = field(default_factory=list)
+    metrics: dict[str, float] = field(default_factory=dict)
+    fall_time: float | None = None
+    job_id: str | None = None
+    sweep_id: str | None = None
+
+    def as_row(self) -> dict[str, Any]:
+        """The row to insert (JSON columns encoded)."""
+        row: dict[str, Any] = {}
+        for name in _COLUMNS:
+            value = getattr(self, name)
+            row[name] = json.dumps(value, allow_nan=False) if name in _JSON_COLUMNS else value
+        return row
+
+    @classmethod
+    def from_row(cls, row: sqlite3.Row) -> RunRecord:
+        """Decode a catalog row."""
+        values = {name: row[name] for name in _COLUMNS}
+        for name in _JSON_COLUMNS:
+            values[name] = json.loads(values[name])
+        return cls(**values)
+
+
+@dataclass
+class RunQuery:
+    """Search criteria; every given criterion must hold (AND)."""
+
+    tags: Sequence[str] = ()
+    protocol: str | None = None
+    outcome: str | None = None
+    owner: str | None = None
+    name: str | None = None
+    sweep_id: str | None = None
+    where: Sequence[Filter] = ()
+    metrics: Sequence[Filter] = ()
+    limit: int = 100
+    offset: int = 0
+
+
+class RunCatalog:
+    """Catalog rows in the shared SQLite database."""
+
+    def __init__(self, db: Database) -> None:
+        self.db = db
+
+    def create_schema(self) -> None:
+        """Create the table and indexes if they are missing."""
+        self.db.execute_script(CATALOG_SCHEMA)
+
+    def upsert(self, record: RunRecord, conn: sqlite3.Connection | None = None) -> None:
+        """Insert or replace one row (idempotent). ``conn``: join that transaction."""
+        validate_run_id(record.run_id)
+        row = record.as_row()
+        names = ", ".join(row)
+        marks = ", ".join(f":{n}" for n in row)
+        updates = ", ".join(f"{n} = excluded.{n}" for n in row if n != "run_id")
+        sql = (
+            f"INSERT INTO runs ({names}) VALUES ({marks}) "
+            f"ON CONFLICT(run_id) DO UPDATE SET {updates}"
+        )
+        if conn is not None:
+            conn.execute(sql, row)
+            return
+        with self.db.session() as own:
+            own.execute(sql, row)
+
+    def get(self, run_id: str) -> RunRecord | None:
+        """One run, or ``None``."""
+        validate_run_id(run_id)
+        with self.db.session() as conn:
+            row = conn.execute("SELECT * FROM runs WHERE run_id = ?", (run_id,)).fetchone()
+        return None if row is None else RunRecord.from_row(row)
+
+    def get_many(self, run_ids: Sequence[str]) -> dict[str, RunRecord]:
+        """Several runs by id (missing ones are absent from the answer)."""
+        for run_id in run_ids:
+            validate_run_id(run_id)
+        if not run_ids:
+            return {}
+        marks = ", ".join("?" for _ in run_ids)
+        with self.db.session() as conn:
+            rows = conn.execute(
+                f"SELECT * FROM runs WHERE run_id IN ({marks})", tuple(run_ids)
+            ).fetchall()
+        return {row["run_id"]: RunRecord.from_row(row) for row in rows}
+
+    def delete(self, run_id: str) -> bool:
+        """Remove a row; ``False`` if there was none."""
+        validate_run_id(run_id)
+        with self.db.session() as conn:
+            cur = conn.execute("DELETE FROM runs WHERE run_id = ?", (run_id,))
+        return cur.rowcount > 0
+
+    def search(self, query: RunQuery) -> tuple[int, list[RunRecord]]:
+        """Matching runs, newest first: ``(total matches, one page of records)``."""
+        clauses, args = _where(query)
+        where = f"WHERE {' AND '.join(clauses)}" if clauses else ""
+        with self.db.session() as conn:
+            total = conn.execute(f"SELECT COUNT(*) FROM runs {where}", args).fetchone()[0]
+            rows = conn.execute(
+                f"SELECT * FROM runs {where} ORDER BY created_at DESC, run_id LIMIT ? OFFSET ?",
+                [*args, query.limit, query.offset],
+            ).fetchall()
+        return int(total), [RunRecord.from_row(r) for r in rows]
+
+    def count(self) -> int:
+        """Number of runs in the catalog."""
+        with self.db.session() as conn:
+            return int(conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0])
+
+
+def _where(query: RunQuery) -> tuple[list[str], list[Any]]:
+    clauses: list[str] = []
+    args: list[Any] = []
+    for column in ("protocol", "outcome", "owner", "name", "sweep_id"):
+        value = getattr(query, column)
+        if value is not None:
+            clauses.append(f"{column} = ?")
+            args.append(value)
+    for tag in query.tags:
+        clauses.append("EXISTS (SELECT 1 FROM json_each(runs.tags) WHERE json_each.value = ?)")
+        args.append(tag)
+    for column, filters in (("params", query.where), ("metrics", query.metrics)):
+        for f in filters:
+            # The key matched a strict pattern (no quotes); it is bound, not spliced.
+            clauses.append(f"json_extract({column}, ?) {f.op} ?")
+            args.extend([f'$."{f.key}"', f.value])
+    return clauses, args

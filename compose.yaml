@@ -1,0 +1,47 @@
+# DEC Lab server, optionally with a Dask cluster.
+#
+#   docker compose up                      # lab server with local worker processes
+#   DECLAB_DASK_SCHEDULER=tcp://scheduler:8786 \
+#     docker compose --profile dask up     # jobs run on the Dask workers instead
+#
+# Dask workers share the data volume with the server: they report progress to
+# the job database and write run files at the same paths.
+name: declab
+
+x-image: &image
+  build: .
+  image: declab:latest
+  volumes:
+    - declab-data:/data
+
+services:
+  lab:
+    <<: *image
+    ports:
+      - "8000:8000"
+    environment:
+      DECLAB_AUTH: ${DECLAB_AUTH:-auto}
+      DECLAB_DASK_SCHEDULER: ${DECLAB_DASK_SCHEDULER:-}
+      DECLAB_MAX_DURATION_S: ${DECLAB_MAX_DURATION_S:-600}
+      DECLAB_MAX_SWEEP_SIZE: ${DECLAB_MAX_SWEEP_SIZE:-1000}
+    restart: unless-stopped
+
+  scheduler:
+    <<: *image
+    profiles: ["dask"]
+    command: ["dask", "scheduler", "--host", "0.0.0.0", "--port", "8786"]
+    healthcheck:
+      disable: true
+
+  worker:
+    <<: *image
+    profiles: ["dask"]
+    command: ["dask", "worker", "tcp://scheduler:8786", "--nthreads", "1"]
+    depends_on: [scheduler]
+    deploy:
+      replicas: 2
+    healthcheck:
+      disable: true
+
+volumes:
+  declab-data:

@@ -1,0 +1,183 @@
+"""Fixtures for the lab server tests: import path, settings, short specs, a live server.
+
+The tests run the real simulation (``declab.experiment.run_experiment``) in
+real worker processes; trials are kept short (0.5-3 s of simulated time).
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+try:
+    import declab
+except ImportError:  # a source checkout that is not installed
+    sys.path.insert(0, str(REPO / "backend"))
+    import declab
+
+from declab.server.settings import Settings  # noqa: E402
+from declab.spec import ExperimentSpec  # noqa: E402
+
+#: Where ``declab`` is imported from, for subprocesses (servers, Dask workers).
+PACKAGE_PARENT = str(Path(declab.__file__).resolve().parents[1])
+
+
+def subprocess_env(**extra: str) -> dict[str, str]:
+    """The environment for a child Python that must import this ``declab``."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("DECLAB_")}
+    parts = [PACKAGE_PARENT, *filter(None, env.get("PYTHONPATH", "").split(os.pathsep))]
+    env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(parts))
+    env.update(extra)
+    return env
+
+
+@pytest.fixture(autouse=True)
+def _child_import_path(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Spawned workers and Dask workers must import the same ``declab``."""
+    monkeypatch.setenv("PYTHONPATH", subprocess_env()["PYTHONPATH"])
+    for key in [k for k in os.environ if k.startswith("DECLAB_")]:
+        monkeypatch.delenv(key)
+
+
+def short_spec(**overrides: Any) -> ExperimentSpec:
+    """A quick trial: 1 s of a small support-tilt sine on the default body."""
+    raw: dict[str, Any] = {
+        "name": "server-test",
+        "duration_s": 1.0,
+        "seed": 1,
+        "stimuli": [{"protocol": "support_tilt_sine", "amplitude_deg": 1.0, "frequency_hz": 0.5}],
+        "tags": ["server-test"],
+    }
+    raw.update(overrides)
+    return ExperimentSpec.model_validate(raw)
+
+
+@pytest.fixture
+def make_settings(tmp_path: Path):  # type: ignore[no-untyped-def]
+    """Settings on a fresh data root under ``tmp_path`` (auth off, 1 worker)."""
+
+    def make(**overrides: Any) -> Settings:
+        values: dict[str, Any] = {
+            "data_root": tmp_path / "data",
+            "presets_dir": tmp_path / "presets",
+            "workers": 1,
+            "auth": "off",
+        }
+        values.update(overrides)
+        return Settings(**values)
+
+    return make
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nobody listens on (now)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class ServerProcess:
+    """A real ``python -m declab.server`` process on 127.0.0.1."""
+
+    def __init__(self, data_root: Path, *, workers: int = 2, auth: str = "off") -> None:
+        self.data_root = data_root
+        self.workers = workers
+        self.auth = auth
+        self.port = free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.proc: subprocess.Popen[bytes] | None = None
+        self.log_path = data_root.parent / f"server-{self.port}.log"
+
+    def start(self, timeout_s: float = 60.0) -> None:
+        """Start the server and wait until ``/api/health`` answers."""
+        self.data_root.mkdir(parents=True, exist_ok=True)
+        log = self.log_path.open("ab")
+        self.proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "declab.server",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(self.port),
+                "--data",
+                str(self.data_root),
+                "--workers",
+                str(self.workers),
+                "--auth",
+                self.auth,
+            ],
+            env=subprocess_env(),
+            stdout=log,
+            stderr=subprocess.STDOUT,
+        )
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"server exited early:\n{self.log()}")
+            try:
+                if httpx.get(self.url + "/api/health", timeout=1.0).status_code == 200:
+                    return
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.1)
+        raise RuntimeError(f"server did not start in {timeout_s} s:\n{self.log()}")
+
+    def kill(self) -> None:
+        """``kill -9`` the server process (its workers notice and exit by themselves)."""
+        assert self.proc is not None
+        self.proc.kill()
+        self.proc.wait(timeout=10)
+
+    def stop(self) -> None:
+        """Stop the server if it is still running."""
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=10)
+
+    def log(self) -> str:
+        """The server's output so far (for failure messages)."""
+        return self.log_path.read_text(errors="replace")[-8000:]
+
+
+@pytest.fixture
+def server_process(tmp_path: Path) -> Iterator[ServerProcess]:
+    """A (not yet started) server process on a fresh data root; stopped afterwards."""
+    server = ServerProcess(tmp_path / "data")
+    yield server
+    server.stop()
+
+
+def wait_for_jobs(
+    client: httpx.Client, job_ids: list[str], timeout_s: float = 120.0
+) -> dict[str, dict[str, Any]]:
+    """Poll until every job has ended; returns the final job documents."""
+    deadline = time.monotonic() + timeout_s
+    final: dict[str, dict[str, Any]] = {}
+    while time.monotonic() < deadline:
+        for job_id in job_ids:
+            if job_id in final:
+                continue
+            job = client.get(f"/api/jobs/{job_id}").json()
+            if job["state"] in {"done", "failed", "cancelled"}:
+                final[job_id] = job
+        if len(final) == len(job_ids):
+            return final
+        time.sleep(0.2)
+    pending = [j for j in job_ids if j not in final]
+    raise AssertionError(f"{len(pending)} jobs did not end in {timeout_s} s: {pending[:5]}")

@@ -1,0 +1,237 @@
+"""The run store and catalog: atomic Parquet files, metadata, search."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+from declab.store import (
+    Database,
+    InvalidIdError,
+    RunCatalog,
+    RunQuery,
+    RunRecord,
+    RunStore,
+    flatten,
+    parse_filter,
+)
+from declab.store import runs as runs_module
+
+from .conftest import subprocess_env
+
+RUN_A = "run_" + "a" * 32
+RUN_B = "run_" + "b" * 32
+
+
+def frame(n: int = 100) -> pd.DataFrame:
+    t = np.arange(n) * 0.01
+    return pd.DataFrame({"time": t, "com_angle": np.sin(t), "support_tilt": 0.01 * t})
+
+
+def record(run_id: str, path: str, **over: object) -> RunRecord:
+    spec = {"name": "x", "duration_s": 1.0, "controller": {"modules": {"ankle": {"kp_mgh": 1.2}}}}
+    values: dict[str, object] = dict(
+        run_id=run_id,
+        owner="alice",
+        name="x",
+        protocol="push",
+        outcome="completed",
+        seed=0,
+        duration_s=1.0,
+        n_samples=100,
+        path=path,
+        created_at=1.0,
+        declab_version="0.1.0",
+        mujoco_version="4.0.1",
+        spec=spec,
+        params=flatten(spec),
+        tags=["a"],
+        metrics={},
+    )
+    values.update(over)
+    return RunRecord(**values)  # type: ignore[arg-type]
+
+
+def test_flatten_dotted_keys_and_list_indices() -> None:
+    tree = {"a": {"b": 1, "c": None, "d": [{"e": 2.5}]}, "f": "x", "g": {}}
+    assert flatten(tree) == {"a.b": 1, "a.d.0.e": 2.5, "f": "x"}
+    assert flatten(tree, keep_none=True)["a.c"] is None
+
+
+def test_write_read_round_trip_with_metadata_and_partition(tmp_path: Path) -> None:
+    store = RunStore(tmp_path / "runs")
+    data = frame()
+    rel = store.write(RUN_A, "support_tilt_sine+push", data, {"seed": 7, "spec": {"k": [1, 2]}})
+    assert rel == f"protocol=support_tilt_sine+push/{RUN_A}.parquet"
+    path = tmp_path / "runs" / rel
+    assert path.is_file()
+    pd.testing.assert_frame_equal(store.read_frame(rel), data)
+    assert store.read_metadata(rel) == {"seed": 7, "spec": {"k": [1, 2]}}
+    assert pq.ParquetFile(path).metadata.row_group(0).column(0).compression == "ZSTD"
+    # readable by plain pandas; the run_id column lets whole-store queries group by run
+    assert set(pd.read_parquet(path)["run_id"]) == {RUN_A}
+    assert list(store.iter_runs()) == [rel]
+
+
+def test_ids_and_protocols_are_validated(tmp_path: Path) -> None:
+    store = RunStore(tmp_path)
+    for bad in ("../etc", "run_" + "A" * 32, "run_x", RUN_A + "/.."):
+        with pytest.raises(InvalidIdError):
+            store.write(bad, "push", frame(), {})
+    with pytest.raises(ValueError, match="protocol"):
+        store.write(RUN_A, "../push", frame(), {})
+    with pytest.raises(ValueError, match="not a run path"):
+        store.read_table("../../etc/passwd")
+
+
+def test_store_accepts_a_uri(tmp_path: Path) -> None:
+    store = RunStore(f"file://{tmp_path}/uri-store")
+    rel = store.write(RUN_A, "push", frame(), {})
+    assert (tmp_path / "uri-store" / rel).is_file()
+
+
+def test_object_store_path(tmp_path: Path) -> None:
+    """A non-local pyarrow file system (as for s3://): serialised, then uploaded whole."""
+    import fsspec
+    from pyarrow.fs import FSSpecHandler, PyFileSystem
+
+    memory = fsspec.filesystem("memory")
+    store = RunStore("bucket/runs", filesystem=PyFileSystem(FSSpecHandler(memory)))
+    assert not store.is_local
+    rel = store.write(RUN_A, "push", frame(), {"seed": 3})
+    assert memory.exists(f"/bucket/runs/{rel}")
+    pd.testing.assert_frame_equal(store.read_frame(rel), frame())
+    assert store.read_metadata(rel) == {"seed": 3} and list(store.iter_runs()) == [rel]
+    assert store.delete(rel) and not store.exists(rel)
+
+
+def test_crash_during_write_leaves_no_visible_file_and_no_row(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """An exception mid-write: no final file, no temporary file, no catalog row."""
+    store = RunStore(tmp_path / "runs")
+    catalog = RunCatalog(Database(tmp_path / "db.sqlite"))
+    catalog.create_schema()
+
+    def half_write(table, where, **kwargs):  # type: ignore[no-untyped-def]
+        where.write(b"PAR1 half a file")
+        raise OSError("disk on fire")
+
+    monkeypatch.setattr(runs_module.pq, "write_table", half_write)
+
+    def store_and_catalog() -> None:
+        rel = store.write(RUN_A, "push", frame(), {})
+        catalog.upsert(record(RUN_A, rel))
+
+    with pytest.raises(OSError, match="disk on fire"):
+        store_and_catalog()
+    assert [p for p in (tmp_path / "runs").rglob("*") if p.is_file()] == []
+    assert catalog.get(RUN_A) is None
+
+
+def test_hard_crash_mid_write_is_invisible_and_cleaned_up(tmp_path: Path) -> None:
+    """A process killed mid-write leaves only a hidden temporary file, which no reader
+    lists and which start-up cleanup removes."""
+    root = tmp_path / "runs"
+    script = textwrap.dedent(
+        f"""
+        import os, numpy as np, pandas as pd
+        from declab.store import runs
+        def die(table, where, **kw):
+            where.write(b"PAR1 partial"); where.flush(); os._exit(9)
+        runs.pq.write_table = die
+        df = pd.DataFrame({{"time": np.arange(10.0)}})
+        runs.RunStore({str(root)!r}).write({RUN_A!r}, "push", df, {{}})
+        """
+    )
+    proc = subprocess.run([sys.executable, "-c", script], env=subprocess_env(), check=False)
+    assert proc.returncode == 9
+    leftovers = [p for p in root.rglob("*") if p.is_file()]
+    assert len(leftovers) == 1 and leftovers[0].name.startswith(".")
+    store = RunStore(root)
+    assert list(store.iter_runs()) == []
+    assert not store.exists(f"protocol=push/{RUN_A}.parquet")
+    assert store.remove_partial_files() == 1
+    assert [p for p in root.rglob("*") if p.is_file()] == []
+
+
+def test_rewrite_replaces_atomically(tmp_path: Path) -> None:
+    store = RunStore(tmp_path)
+    store.write(RUN_A, "push", frame(10), {"v": 1})
+    rel = store.write(RUN_A, "push", frame(20), {"v": 2})
+    assert len(store.read_frame(rel)) == 20 and store.read_metadata(rel) == {"v": 2}
+    assert len(list(store.iter_runs())) == 1
+
+
+def test_catalog_upsert_is_idempotent_and_search_filters(tmp_path: Path) -> None:
+    catalog = RunCatalog(Database(tmp_path / "db.sqlite"))
+    catalog.create_schema()
+    catalog.upsert(record(RUN_A, "p/a", tags=["a", "b"], metrics={"rms": 0.5}))
+    catalog.upsert(record(RUN_A, "p/a", tags=["a", "b"], metrics={"rms": 0.5}))
+    spec_b = {"controller": {"modules": {"ankle": {"kp_mgh": 3.0}}}, "body": {"chain": "sip"}}
+    catalog.upsert(
+        record(
+            RUN_B, "p/b", protocol="quiet_stance", outcome="fell", spec=spec_b,
+            params=flatten(spec_b), tags=["b"], created_at=2.0, metrics={"rms": 2.0},
+        )
+    )  # fmt: skip
+    assert catalog.count() == 2
+
+    def ids(**criteria: object) -> list[str]:
+        total, rows = catalog.search(RunQuery(**criteria))  # type: ignore[arg-type]
+        assert total == len(rows)
+        return [r.run_id for r in rows]
+
+    assert ids() == [RUN_B, RUN_A]  # newest first
+    assert ids(tags=["a"]) == [RUN_A]
+    assert ids(tags=["a", "b"]) == [RUN_A]
+    assert ids(protocol="quiet_stance") == [RUN_B]
+    assert ids(outcome="fell") == [RUN_B]
+    assert ids(where=[parse_filter("controller.modules.ankle.kp_mgh>=2")]) == [RUN_B]
+    assert ids(where=[parse_filter("controller.modules.ankle.kp_mgh<2")]) == [RUN_A]
+    assert ids(where=[parse_filter("body.chain=sip")]) == [RUN_B]
+    assert ids(metrics=[parse_filter("rms<1")]) == [RUN_A]
+    got = catalog.get(RUN_B)
+    assert got is not None and got.params["body.chain"] == "sip"
+    assert catalog.delete(RUN_A) and catalog.get(RUN_A) is None
+
+
+@pytest.mark.parametrize("text", ["kp", "kp>>1", "a.b<x", "'; DROP TABLE runs;--=1", "a>=nan"])
+def test_bad_filters_name_the_field(text: str) -> None:
+    with pytest.raises(ValueError, match="where"):
+        parse_filter(text)
+
+
+def test_duckdb_query_from_the_docs(tmp_path: Path) -> None:
+    """The query shown in docs/server.md runs over a store."""
+    import duckdb  # a dev dependency
+
+    store = RunStore(tmp_path / "runs")
+    store.write(RUN_A, "push", frame(100), {"seed": 1, "outcome": "completed"})
+    store.write(RUN_B, "quiet_stance", frame(50), {"seed": 2, "outcome": "fell"})
+    root = tmp_path / "runs"
+    rows = duckdb.sql(
+        f"""
+        SELECT protocol, run_id, count(*) AS samples, max(abs(com_angle)) AS peak_com_angle
+        FROM read_parquet('{root}/*/*.parquet', hive_partitioning = true, union_by_name = true)
+        GROUP BY protocol, run_id
+        ORDER BY protocol
+        """
+    ).fetchall()
+    assert [(r[0], r[1], r[2]) for r in rows] == [("push", RUN_A, 100), ("quiet_stance", RUN_B, 50)]
+    outcomes = duckdb.sql(
+        f"""
+        SELECT regexp_extract(file_name, 'run_[0-9a-f]{{32}}') AS run_id, decode(value) AS outcome
+        FROM parquet_kv_metadata('{root}/*/*.parquet')
+        WHERE decode(key) = 'declab.outcome'
+        ORDER BY run_id
+        """
+    ).fetchall()
+    assert outcomes == [(RUN_A, '"completed"'), (RUN_B, '"fell"')]
