@@ -1,16 +1,22 @@
-"""The ``declab`` command line: run presets, list them, start the lab server."""
+"""The ``declab`` command line: run presets, analyse trials, fit parameters, list presets,
+start the lab server."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from pydantic import ValidationError
 
 from declab.errors import ParameterError
+
+if TYPE_CHECKING:
+    from declab.fit import FitProgress
 
 __all__ = ["main"]
 
@@ -37,6 +43,7 @@ def _progress_bar(label: str) -> Callable[[float], None]:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from declab.analysis.report import write_report
     from declab.experiment import run_experiment
     from declab.figures import paper_fig3, paper_fig4, trace_figure
     from declab.spec import load_spec
@@ -50,14 +57,111 @@ def _cmd_run(args: argparse.Namespace) -> int:
         parquet = write_trial(trial, out / f"{spec.name}.parquet")
         draw = {"paper_fig3": paper_fig3, "paper_fig4": paper_fig4}.get(spec.figure, trace_figure)
         png = draw(trial, out / f"{spec.name}.png")
-        summary = {
+        summary: dict[str, Any] = {
             "preset": spec.name,
             "outcome": trial.outcome,
             "fall_time": trial.fall_time,
             "parquet": str(parquet),
             "figure": str(png),
         }
+        if any(s.protocol.endswith("_prts") for s in spec.stimuli):
+            summary.update(_report_summary(write_report(trial, out, traces=False)))
         print(json.dumps(summary))
+    return 0
+
+
+def _report_summary(report: dict[str, Any]) -> dict[str, Any]:
+    """The one-line summary of a lab report: files and the human-likeness score."""
+    files = report["files"]
+    score = report["human_likeness"]
+    out: dict[str, Any] = {"analysis": files["analysis"]}
+    out.update({k: v for k, v in files.items() if k.startswith("bode")})
+    out["human_likeness"] = {
+        "scores": score["scores"],
+        "mean": score["mean"],
+        "note": score.get("note"),
+    }
+    return out
+
+
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    from declab.analysis.reference import load_reference
+    from declab.analysis.report import write_report
+    from declab.trial_io import read_trial
+
+    reference = load_reference(args.reference) if args.reference else None
+    for run in args.runs:
+        path = Path(run)
+        if not path.is_file():
+            raise FileNotFoundError(f"no such trial file: {run}")
+        try:
+            trial = read_trial(path)
+        except (OSError, ValueError) as exc:
+            raise ParameterError(
+                "RUN", run, f"a trial Parquet file written by declab ({exc})"
+            ) from None
+        name = str(trial.metadata.get("name") or path.stem)
+        report = write_report(trial, args.out, reference, name=name)
+        summary = {"trial": str(path), "name": name, "protocol": report["protocol"]}
+        summary.update(_report_summary(report))
+        summary["traces"] = report["files"].get("traces")
+        print(json.dumps(summary))
+    return 0
+
+
+def _fit_progress() -> Callable[[FitProgress], None]:
+    """A text progress bar on stderr, updated after every evaluation."""
+    tty = sys.stderr.isatty()
+
+    def show(p: FitProgress) -> None:
+        frac = min(1.0, p.evaluation / p.budget)
+        score = "fell" if p.fell else f"{p.score:.4f}"
+        bar = (
+            f"fit [{'#' * int(frac * 25):<25}] {p.evaluation:4d}/{p.budget} evals"
+            f"  score {score:>8}  (best fit {p.best_score:.4f})"
+        )
+        sys.stderr.write(f"\r{bar}" if tty else f"{bar}\n")
+        sys.stderr.flush()
+
+    return show
+
+
+def _cmd_fit(args: argparse.Namespace) -> int:
+    from declab.analysis.reference import load_reference
+    from declab.fit import fit_parameters, parse_parameter, write_fit_report
+    from declab.spec import load_spec
+
+    spec = load_spec(args.preset)
+    params = [parse_parameter(p) for p in args.param]
+    reference = load_reference(args.reference) if args.reference else None
+    segments = args.segments.split(",") if args.segments else None
+    result = fit_parameters(
+        spec,
+        params,
+        reference,
+        segments=segments,
+        cycles=args.cycles,
+        method=args.method,
+        max_evaluations=args.max_evals,
+        workers=args.workers,
+        progress=_fit_progress(),
+    )
+    if sys.stderr.isatty():
+        sys.stderr.write("\n")
+    files = write_fit_report(result, args.out, args.name or f"{spec.name}")
+    summary = {
+        "preset": spec.name,
+        "fitted": result.fitted,
+        "initial": result.initial,
+        "score_before": result.score_before,
+        "score_after": result.score_after,
+        "n_evaluations": result.n_evaluations,
+        "wall_time_s": round(result.wall_time_s, 1),
+        "message": result.message,
+        "json": str(files["json"]),
+        "bode": str(files["bode"]),
+    }
+    print(json.dumps(summary))
     return 0
 
 
@@ -91,6 +195,47 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="controller execution path (default: compiled when available)",
     )
     run.set_defaults(func=_cmd_run)
+    ana = sub.add_parser(
+        "analyze",
+        help="lab report of trials: FRFs, human likeness, sway/transient metrics; JSON + PNG",
+    )
+    ana.add_argument("runs", nargs="+", metavar="RUN", help="trial Parquet files")
+    ana.add_argument("--out", default="storage/analysis", help="output folder")
+    ana.add_argument(
+        "--reference",
+        default=None,
+        help="reference FRF table (CSV/Parquet: frequency_hz, gain, phase_deg, segment);"
+        " default: the shipped Freiburg data",
+    )
+    ana.set_defaults(func=_cmd_analyze)
+    fit = sub.add_parser(
+        "fit", help="identify DEC parameters so the simulated PRTS FRFs match a reference"
+    )
+    fit.add_argument("preset", help="a preset TOML with a support_tilt_prts stimulus")
+    fit.add_argument(
+        "--param",
+        action="append",
+        required=True,
+        metavar="JOINT.[ESTIMATE.]FIELD[=LO:HI]",
+        help="a parameter to fit, e.g. ankle.kp_mgh, '*.tilt.gain=0.2:1.2',"
+        " hip.servo_delay_ms (repeat for several)",
+    )
+    fit.add_argument("--reference", default=None, help="reference FRF table (default: Freiburg)")
+    fit.add_argument("--segments", default=None, help="comma-separated, e.g. leg,trunk")
+    fit.add_argument("--cycles", type=int, default=4, help="PRTS cycles per simulation (default 4)")
+    fit.add_argument("--max-evals", type=int, default=150, help="simulation budget")
+    fit.add_argument(
+        "--workers",
+        type=int,
+        default=min(2, os.cpu_count() or 1),
+        help="parallel simulation processes",
+    )
+    fit.add_argument(
+        "--method", choices=("least_squares", "differential_evolution"), default="least_squares"
+    )
+    fit.add_argument("--out", default="storage/fits", help="output folder")
+    fit.add_argument("--name", default=None, help="report file stem (default: the preset's)")
+    fit.set_defaults(func=_cmd_fit)
     pre = sub.add_parser("presets", help="list the presets in a folder")
     pre.add_argument("--dir", default="experiments")
     pre.set_defaults(func=_cmd_presets)

@@ -24,6 +24,7 @@ from declab.analysis.reference import (
     human_likeness,
     human_likeness_by_segment,
     load_reference,
+    relative_errors,
 )
 from declab.analysis.sinusoid import sinusoid_response
 from declab.analysis.sway import SUMMARY_CORE_KEYS, summary_metrics, sway_metrics
@@ -44,6 +45,7 @@ __all__ = [
     "human_likeness",
     "human_likeness_by_segment",
     "load_reference",
+    "relative_errors",
     "sinusoid_response",
     "summary_metrics",
     "sway_metrics",

@@ -43,6 +43,7 @@ __all__ = [
     "human_likeness",
     "human_likeness_by_segment",
     "load_reference",
+    "relative_errors",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -120,17 +121,20 @@ def load_reference(
     return _parse(table, label, _SHIPPED if path is None else str(path))
 
 
-def human_likeness(sim: FrequencyResponse, ref: ReferenceFrf) -> float:
-    """Relative complex distance of a simulated FRF to a reference (module docstring).
+def relative_errors(sim: FrequencyResponse, ref: ReferenceFrf) -> tuple[FloatArray, ComplexArray]:
+    """Relative complex errors ``(H_sim(f) - H_ref(f)) / |H_ref(f)|`` per reference frequency.
+
+    The terms whose magnitudes :func:`human_likeness` averages; a parameter fit
+    (:mod:`declab.fit`) uses their real and imaginary parts as residuals.
 
     Args:
-        sim: Simulated FRF (line-resolved or binned, e.g. by
-            :func:`declab.analysis.frf.bin_frf`).
+        sim: Simulated FRF (line-resolved or binned).
         ref: Reference FRF of the same segment.
 
     Returns:
-        ``mean_f |H_sim - H_ref| / |H_ref|`` over the reference frequencies
-        inside the simulated range; 0 for identical FRFs, growing with distortion.
+        ``(frequencies, errors)``: the reference frequencies inside the
+        simulated range, Hz, shape ``(K,)``, and the complex relative errors
+        there, shape ``(K,)``.
 
     Raises:
         ParameterError: No reference frequency lies within the simulated range.
@@ -155,7 +159,26 @@ def human_likeness(sim: FrequencyResponse, ref: ReferenceFrf) -> float:
     f_ref = ref.frequencies[inside]
     h_ref = ref.frf[inside]
     h_at = _evaluate(f_sim, h_sim, f_ref, tol)
-    return float(np.mean(np.abs(h_at - h_ref) / np.abs(h_ref)))
+    return f_ref, np.asarray((h_at - h_ref) / np.abs(h_ref), dtype=complex)
+
+
+def human_likeness(sim: FrequencyResponse, ref: ReferenceFrf) -> float:
+    """Relative complex distance of a simulated FRF to a reference (module docstring).
+
+    Args:
+        sim: Simulated FRF (line-resolved or binned, e.g. by
+            :func:`declab.analysis.frf.bin_frf`).
+        ref: Reference FRF of the same segment.
+
+    Returns:
+        ``mean_f |H_sim - H_ref| / |H_ref|`` over the reference frequencies
+        inside the simulated range; 0 for identical FRFs, growing with distortion.
+
+    Raises:
+        ParameterError: No reference frequency lies within the simulated range.
+    """
+    _, errors = relative_errors(sim, ref)
+    return float(np.mean(np.abs(errors)))
 
 
 def human_likeness_by_segment(
