@@ -10,7 +10,8 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
     PIP_NO_CACHE_DIR=1 \
     PIP_DISABLE_PIP_VERSION_CHECK=1 \
     NUMBA_CACHE_DIR=/tmp/numba-cache \
-    DECLAB_PRESETS_DIR=/app/experiments
+    DECLAB_PRESETS_DIR=/app/experiments \
+    DECLAB_FRONTEND_DIR=/app/frontend
 
 RUN useradd --create-home --uid 10001 declab
 
@@ -18,13 +19,15 @@ WORKDIR /app
 COPY pyproject.toml README.md ./
 COPY backend ./backend
 COPY experiments ./experiments
+COPY frontend ./frontend
 COPY scripts ./scripts
 RUN bash scripts/install-server.sh python
 
 RUN mkdir -p /data && chown declab:declab /data
 USER declab
 VOLUME ["/data"]
-EXPOSE 8000
+# API + dashboard on 8000, the viser 3D viewer on 8001 and its sync endpoint on 8002.
+EXPOSE 8000 8001 8002
 
 # Bound to 0.0.0.0, the server requires API keys (create one with
 #   docker exec <container> python -m declab.server.admin create-key USER --data /data).

@@ -18,7 +18,9 @@ services:
   lab:
     <<: *image
     ports:
-      - "8000:8000"
+      - "8000:8000"   # API + dashboard
+      - "8001:8001"   # 3D viewer
+      - "8002:8002"   # viewer sync
     environment:
       DECLAB_AUTH: ${DECLAB_AUTH:-auto}
       DECLAB_DASK_SCHEDULER: ${DECLAB_DASK_SCHEDULER:-}

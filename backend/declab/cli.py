@@ -177,7 +177,7 @@ def _cmd_presets(args: argparse.Namespace) -> int:
 def _cmd_serve(args: argparse.Namespace) -> int:
     from declab.server import serve
 
-    serve(args.host, args.port, args.data)
+    serve(args.host, args.port, args.data, viewer=not args.no_viewer, viewer_port=args.viewer_port)
     return 0
 
 
@@ -243,6 +243,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     srv.add_argument("--host", default="127.0.0.1")
     srv.add_argument("--port", type=int, default=8000)
     srv.add_argument("--data", default=None, help="data root (default: storage/)")
+    srv.add_argument("--viewer-port", type=int, default=None, help="3D viewer (default: port+1)")
+    srv.add_argument("--no-viewer", action="store_true", help="do not start the 3D viewer")
     srv.set_defaults(func=_cmd_serve)
     args = parser.parse_args(argv)
     try:

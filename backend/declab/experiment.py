@@ -194,6 +194,7 @@ def build_noise(spec: NoiseSpec) -> SensorNoise:
         joint_angle=deg(spec.joint_angle_deg),
         joint_velocity=deg(spec.joint_velocity_deg_s),
         joint_torque=spec.joint_torque_nm,
+        correlation_time=ms(spec.correlation_ms),
     )
 
 

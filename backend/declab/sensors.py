@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from declab.body.model import BodyModel
 from declab.dec.layout import NNOISE0
-from declab.errors import check_range
+from declab.errors import ParameterError, check_range
 
 __all__ = ["SensorNoise", "SensorReader"]
 
@@ -34,6 +34,11 @@ class SensorNoise:
         vestibular_velocity: Head angular velocity, rad/s.
         vestibular_acceleration: Head linear acceleration, each axis, m/s^2.
         joint_angle: rad; joint_velocity: rad/s; joint_torque: N m.
+        correlation_time: Time constant of the noise, s. 0: white noise, a new
+            independent value every control step; > 0: first-order low-pass
+            (Gauss-Markov) noise with the same standard deviations, whose
+            power lies below ``1 / (2 pi correlation_time)`` Hz. White noise at
+            1 kHz makes torques and the COP jitter far faster than human sway.
     """
 
     vestibular_angle: float = 0.0
@@ -42,6 +47,7 @@ class SensorNoise:
     joint_angle: float = 0.0
     joint_velocity: float = 0.0
     joint_torque: float = 0.0
+    correlation_time: float = 0.0
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():
@@ -49,7 +55,7 @@ class SensorNoise:
 
     @property
     def is_silent(self) -> bool:
-        return all(v == 0.0 for v in vars(self).values())
+        return not self.std_vector(0).any()
 
     def std_vector(self, n: int) -> NDArray[np.float64]:
         """Per-channel standard deviation in the noise-vector layout, (NNOISE0 + 3n,)."""
@@ -61,12 +67,30 @@ class SensorNoise:
         v[NNOISE0 + 2 * n :] = self.joint_torque
         return v
 
-    def sample(self, rng: np.random.Generator, steps: int, n: int) -> NDArray[np.float64]:
-        """Noise for ``steps`` control steps of an ``n``-joint chain, (steps, NNOISE0 + 3n)."""
+    def sample(
+        self, rng: np.random.Generator, steps: int, n: int, dt: float | None = None
+    ) -> NDArray[np.float64]:
+        """Noise for ``steps`` control steps (period ``dt`` s) of an ``n``-joint chain.
+
+        Returns shape (steps, NNOISE0 + 3n). Correlated noise is the exact
+        discretisation of a first-order Gauss-Markov process,
+        ``x_k = a x_{k-1} + sqrt(1 - a^2) sigma w_k`` with ``a = exp(-dt / tau)``,
+        started from its stationary distribution.
+        """
         std = self.std_vector(n)
         if not std.any():
             return np.zeros((steps, std.size))
-        out: NDArray[np.float64] = rng.standard_normal((steps, std.size)) * std
+        white: NDArray[np.float64] = rng.standard_normal((steps, std.size))
+        if self.correlation_time > 0.0:
+            if dt is None or dt <= 0.0:
+                raise ParameterError("noise.dt", dt, "the control period (> 0 s)")
+            from scipy.signal import lfilter
+
+            a = float(np.exp(-dt / self.correlation_time))
+            scale = np.sqrt(1.0 - a * a)
+            white[1:] *= scale  # white[0] keeps unit variance: the stationary start
+            white = np.asarray(lfilter([1.0], [1.0, -a], white, axis=0, zi=None), dtype=float)
+        out: NDArray[np.float64] = white * std
         return out
 
 

@@ -141,6 +141,9 @@ class NoiseSpec(_Spec):
     joint_angle_deg: float = Field(0.0, ge=0, le=10)
     joint_velocity_deg_s: float = Field(0.0, ge=0, le=50)
     joint_torque_nm: float = Field(0.0, ge=0, le=100)
+    correlation_ms: float = Field(
+        0.0, ge=0, le=10_000, description="noise time constant; 0: white at the control rate"
+    )
 
 
 # ---------------------------------------------------------------- stimuli

@@ -25,8 +25,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     return _create_app(settings)
 
 
-def serve(host: str, port: int, data: str | None) -> None:
-    """Start workers and uvicorn on ``host:port`` with data root ``data``; blocks."""
+def serve(
+    host: str, port: int, data: str | None, viewer: bool = True, viewer_port: int | None = None
+) -> None:
+    """Start workers, the 3D viewer and uvicorn on ``host:port``; blocks."""
     from declab.server.main import serve as _serve
 
-    _serve(host, port, data)
+    _serve(host, port, data, viewer=viewer, viewer_port=viewer_port)

@@ -24,12 +24,19 @@ Every run is a Parquet file in the run store and a row in the catalog.
 """
 
 
-def create_app(settings: Settings | None = None, *, lab: Lab | None = None) -> FastAPI:
+def create_app(
+    settings: Settings | None = None,
+    *,
+    lab: Lab | None = None,
+    viewer_ports: tuple[int, int] | None = None,
+) -> FastAPI:
     """Build the app for ``settings`` (default: ``Settings()`` from the environment).
 
     ``lab`` injects a prepared :class:`Lab` (tests: another job function or
     backend). The workers start when the app starts (its lifespan) and stop
-    with it.
+    with it. The dashboard is served at ``/`` when ``settings.frontend_dir``
+    holds it; ``viewer_ports`` (viewer, its sync endpoint) tell it where the
+    3D viewer listens.
     """
     settings = settings or (lab.settings if lab is not None else Settings())
     the_lab = lab or Lab.open(settings)
@@ -53,4 +60,11 @@ def create_app(settings: Settings | None = None, *, lab: Lab | None = None) -> F
     app.state.lab = the_lab
     app.include_router(api_router)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes)
+    if (settings.frontend_dir / "index.html").is_file():
+        from declab.viewer.mount import mount_frontend
+
+        viewer, control = viewer_ports or (None, None)
+        mount_frontend(
+            app, directory=settings.frontend_dir, viewer_port=viewer, viewer_control_port=control
+        )
     return app

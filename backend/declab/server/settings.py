@@ -15,7 +15,13 @@ from typing import Literal
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-__all__ = ["Settings", "default_data_root", "default_presets_dir", "is_loopback"]
+__all__ = [
+    "Settings",
+    "default_data_root",
+    "default_frontend_dir",
+    "default_presets_dir",
+    "is_loopback",
+]
 
 _REPO_ROOT = Path(__file__).resolve().parents[3]
 
@@ -32,6 +38,11 @@ def default_data_root() -> Path:
 def default_presets_dir() -> Path:
     """``experiments/`` at the repository root (a source checkout), else ``./experiments``."""
     return (_REPO_ROOT if _in_repo() else Path.cwd()) / "experiments"
+
+
+def default_frontend_dir() -> Path:
+    """``frontend/`` at the repository root (a source checkout), else ``./frontend``."""
+    return (_REPO_ROOT if _in_repo() else Path.cwd()) / "frontend"
 
 
 def is_loopback(host: str) -> bool:
@@ -60,6 +71,17 @@ class Settings(BaseSettings):
         "default: <data_root>/runs",
     )
     presets_dir: Path = Field(default_factory=default_presets_dir)
+    frontend_dir: Path = Field(
+        default_factory=default_frontend_dir,
+        description="the dashboard's static files, served at / when index.html is there",
+    )
+    viewer: bool = Field(default=True, description="start the viser 3D viewer beside the API")
+    viewer_port: int | None = Field(
+        default=None, ge=0, le=65_535, description="the 3D viewer's port; default: port + 1"
+    )
+    viewer_control_port: int | None = Field(
+        default=None, ge=0, le=65_535, description="its sync endpoint; default: viewer port + 1"
+    )
     workers: int = Field(
         default_factory=lambda: os.cpu_count() or 1,
         ge=0,

@@ -1,0 +1,91 @@
+"""Serve the dashboard (``frontend/``) from the lab server's FastAPI app.
+
+``mount_frontend(app)`` adds, after the API routes:
+
+* ``GET /ui/config.json``: where the 3D viewer and its control endpoint listen
+  (ports, so the browser combines them with the host it used), or ``null``;
+* ``GET /ui/body-layout``: a body's joints, links and every module's default
+  parameters in spec units (the form needs the numbers that ``None`` stands
+  for), and the allowed ranges of the module controls;
+* ``GET /ui/reference-frf``: the shipped human reference FRF (gain, phase per
+  segment and frequency), for the Bode plot's reference band;
+* the static files of ``frontend/`` at ``/`` (``index.html`` for ``/``).
+
+The three ``/ui`` reads are data for the dashboard's controls and plots; they
+call the library's own functions, so nothing is copied into the frontend.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from fastapi import FastAPI, HTTPException, Query
+from fastapi.staticfiles import StaticFiles
+from pydantic import ValidationError
+
+from declab.viewer.defaults import body_layout, control_ranges
+
+__all__ = ["FRONTEND_DIR", "mount_frontend"]
+
+#: ``frontend/`` of a source checkout (``backend/declab/viewer/mount.py`` -> repo root).
+FRONTEND_DIR = Path(__file__).resolve().parents[3] / "frontend"
+
+
+def mount_frontend(
+    app: FastAPI,
+    *,
+    directory: Path | str | None = None,
+    viewer_port: int | None = None,
+    viewer_control_port: int | None = None,
+) -> None:
+    """Serve the dashboard at ``/`` of ``app`` (call it after the API routers).
+
+    Args:
+        app: The lab server's app.
+        directory: The folder with ``index.html`` (default :data:`FRONTEND_DIR`).
+        viewer_port: Port of the viser viewer, if one runs (``start_viewer``).
+        viewer_control_port: Port of its control endpoint (default ``viewer_port + 1``).
+    """
+    root = Path(directory) if directory is not None else FRONTEND_DIR
+    if not (root / "index.html").is_file():
+        raise FileNotFoundError(f"no dashboard at {root} (index.html missing)")
+    control = viewer_control_port
+    if control is None and viewer_port is not None:
+        control = viewer_port + 1
+    config = {"viewer_port": viewer_port, "viewer_control_port": control}
+
+    @app.get("/ui/config.json", include_in_schema=False)
+    def ui_config() -> dict[str, Any]:
+        return config
+
+    @app.get("/ui/body-layout", include_in_schema=False)
+    def ui_body_layout(
+        chain: Literal["sip", "dip", "humanoid", "n_link"] = "humanoid",
+        n_links: Annotated[int, Query(ge=1, le=6)] = 3,
+    ) -> dict[str, Any]:
+        try:
+            layout = body_layout({"chain": chain, "n_links": n_links})
+        except ValidationError as exc:
+            raise HTTPException(422, exc.errors(include_url=False)) from None
+        return {**layout, "ranges": control_ranges()}
+
+    @app.get("/ui/reference-frf", include_in_schema=False)
+    def ui_reference_frf() -> dict[str, Any]:
+        from declab.analysis import FREIBURG_REFERENCE_NAME, load_reference
+
+        segments = {}
+        for segment, ref in load_reference().items():
+            segments[segment] = {
+                "frequency_hz": _finite_list(ref.frequencies),
+                "gain": _finite_list(ref.gain),
+                "phase_deg": _finite_list(ref.phase_deg),
+            }
+        return {"name": FREIBURG_REFERENCE_NAME, "segments": segments}
+
+    app.mount("/", StaticFiles(directory=root, html=True), name="frontend")
+
+
+def _finite_list(values: Any) -> list[float | None]:
+    return [float(v) if math.isfinite(float(v)) else None for v in values]

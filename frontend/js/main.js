@@ -1,0 +1,345 @@
+// The dashboard: wires the experiment builder, the queue, the three views
+// (results, compare, runs) and the 3D viewer together.
+
+import { ApiError, apiKey, get, post, setApiKey } from "./api.js";
+import { CompareView } from "./compare.js";
+import { $, $$, fmt, h, toast } from "./dom.js";
+import { ExperimentForm, locToPath } from "./form.js";
+import { JobQueue } from "./queue.js";
+import { ResultsView } from "./results.js";
+import { RunList } from "./runs.js";
+import { ViewerLink } from "./viewer.js";
+
+const app = {};
+
+// ------------------------------------------------------------------ tabs
+function selectTab(name) {
+  for (const btn of $$("[role=tab]")) {
+    const on = btn.id === `tab-btn-${name}`;
+    btn.setAttribute("aria-selected", String(on));
+    btn.tabIndex = on ? 0 : -1;
+    $(`#${btn.getAttribute("aria-controls")}`).hidden = !on;
+  }
+  // The 3D view sits beside results and comparisons; the run list takes the width.
+  $("#view-grid").classList.toggle("no-viewer", name === "runs");
+  if (name === "compare") app.compare.render();
+  if (name === "runs") app.runs.search();
+  // Plots created while hidden have no width: let them measure again.
+  window.dispatchEvent(new Event("resize"));
+}
+
+function setupTabs() {
+  const tabs = $$("[role=tab]");
+  tabs.forEach((btn, i) => {
+    btn.addEventListener("click", () => selectTab(btn.id.replace("tab-btn-", "")));
+    btn.addEventListener("keydown", (e) => {
+      const d = e.key === "ArrowRight" ? 1 : e.key === "ArrowLeft" ? -1 : 0;
+      if (!d) return;
+      const next = tabs[(i + d + tabs.length) % tabs.length];
+      next.focus();
+      next.click();
+    });
+  });
+}
+
+// --------------------------------------------------------------- presets
+async function loadPresets() {
+  const sel = $("#preset");
+  try {
+    const list = await get("/api/presets");
+    for (const p of list.items) sel.append(h("option", { value: p.name, title: p.description }, presetLabel(p)));
+    for (const e of list.errors) sel.append(h("option", { value: "", disabled: true }, `${e.name} (does not load)`));
+    app.presets = Object.fromEntries(list.items.map((p) => [p.name, p]));
+  } catch (err) {
+    toast(`Presets unavailable: ${err.message}`, "error");
+  }
+  sel.addEventListener("change", () => loadPreset(sel.value));
+}
+
+function presetLabel(p) {
+  if (p.tags.includes("fig3")) return `Paper Fig. 3: support tilt (${p.name})`;
+  if (p.tags.includes("fig4")) return `Paper Fig. 4: trunk lean (${p.name})`;
+  return p.name;
+}
+
+async function loadPreset(name) {
+  if (!name) return;
+  try {
+    await app.form.load(await get(`/api/presets/${name}`));
+    $("#preset-desc").textContent = app.presets?.[name]?.description || "";
+    toast(`Loaded preset ${name}`);
+  } catch (err) {
+    toast(`Cannot load preset ${name}: ${err.message}`, "error");
+  }
+}
+
+// ---------------------------------------------------------------- launch
+function showLaunchErrors(errors, prefix) {
+  const unplaced = app.form.showErrors(errors, prefix);
+  const box = $("#launch-errors");
+  if (unplaced.length) {
+    box.replaceChildren(
+      h("strong", {}, "The server refused the experiment:"),
+      h("ul", {}, unplaced.map((e) => h("li", {}, e.path ? `${e.path}: ${e.msg}` : e.msg))),
+    );
+    box.hidden = false;
+  } else {
+    box.replaceChildren(h("strong", {}, "Please correct the marked fields."));
+    box.hidden = false;
+  }
+}
+
+async function launchRun() {
+  $("#launch-errors").hidden = true;
+  app.form.clearErrors();
+  const spec = app.form.readSpec();
+  const button = $("#launch");
+  button.disabled = true;
+  try {
+    const created = await post("/api/runs", spec);
+    app.queue.watch(created.job_id);
+    app.viewer.set({ live_job: created.job_id }).catch(() => {});
+    toast(`Queued ${spec.name}`);
+  } catch (err) {
+    if (err instanceof ApiError && err.status === 422) showLaunchErrors(err.errors, ["body"]);
+    else toast(`Launch failed: ${err.message}`, "error");
+  } finally {
+    button.disabled = false;
+  }
+}
+
+// ----------------------------------------------------------------- sweep
+function sweepValues() {
+  const from = Number($("#sweep-from").value);
+  const to = Number($("#sweep-to").value);
+  const steps = Math.round(Number($("#sweep-steps").value));
+  if (![from, to, steps].every(Number.isFinite) || steps < 2) return [];
+  const opt = $("#sweep-param").selectedOptions[0];
+  const integer = opt?.dataset.integer === "1";
+  return Array.from({ length: steps }, (_, i) => {
+    const v = from + ((to - from) * i) / (steps - 1);
+    return integer ? Math.round(v) : Number(v.toPrecision(6));
+  });
+}
+
+function refreshSweepParams() {
+  const sel = $("#sweep-param");
+  const keep = sel.value;
+  const fields = app.form.sweepable();
+  sel.replaceChildren(...fields.map((f) => h("option", { value: f.path, "data-scale": f.scale, "data-integer": f.integer ? "1" : null, "data-value": f.value }, f.label)));
+  if (fields.some((f) => f.path === keep)) sel.value = keep;
+  else {
+    const kp = fields.find((f) => f.path.endsWith(".kp_mgh"));
+    if (kp) sel.value = kp.path;
+    onSweepParam();
+  }
+  showSweepPreview();
+}
+
+function onSweepParam() {
+  const opt = $("#sweep-param").selectedOptions[0];
+  if (!opt) return;
+  const v = Number(opt.dataset.value || 0);
+  $("#sweep-from").value = fmt(v * 0.5 || 0);
+  $("#sweep-to").value = fmt(v * 1.5 || 1);
+}
+
+function showSweepPreview() {
+  const values = sweepValues();
+  $("#sweep-values").textContent = values.length ? `Values: ${values.join(", ")}` : "";
+  $("#launch-sweep").textContent = `Run sweep (${values.length} runs)`;
+}
+
+async function launchSweep() {
+  const box = $("#sweep-errors");
+  box.hidden = true;
+  app.form.clearErrors();
+  const opt = $("#sweep-param").selectedOptions[0];
+  if (!opt) return;
+  const scale = Number(opt.dataset.scale || 1);
+  const values = sweepValues().map((v) => v / scale);
+  const request = { base: app.form.readSpec(), grid: { [opt.value]: values } };
+  try {
+    const created = await post("/api/sweeps", request);
+    toast(`Queued a sweep of ${created.n_points} runs`);
+    app.queue.poll();
+  } catch (err) {
+    if (err instanceof ApiError && err.status === 422) {
+      const unplaced = app.form.showErrors(err.errors, ["body", "base"]);
+      if (unplaced.length) {
+        box.textContent = unplaced.map((e) => `${locToPath(e.loc || [], ["body"]) || "sweep"}: ${e.msg}`).join("; ");
+        box.hidden = false;
+      }
+    } else toast(`Sweep failed: ${err.message}`, "error");
+  }
+}
+
+// ------------------------------------------------------------------ JSON
+let jsonTimer = null;
+function refreshJson() {
+  clearTimeout(jsonTimer);
+  jsonTimer = setTimeout(() => {
+    if ($("#json").open && document.activeElement !== $("#spec-json")) {
+      $("#spec-json").value = JSON.stringify(app.form.readSpec(), null, 2);
+    }
+  }, 150);
+}
+
+async function applyJson() {
+  const box = $("#json-error");
+  box.hidden = true;
+  try {
+    await app.form.load(JSON.parse($("#spec-json").value));
+  } catch (err) {
+    box.textContent = `Not valid JSON: ${err.message}`;
+    box.hidden = false;
+  }
+}
+
+// ---------------------------------------------------------------- server
+async function checkHealth() {
+  const el = $("#server-status");
+  try {
+    const hlt = await get("/api/health");
+    el.textContent = `● ${hlt.status} · ${hlt.workers} worker${hlt.workers === 1 ? "" : "s"} · declab ${hlt.versions.declab}`;
+    el.className = `status status-${hlt.status}`;
+    $("#auth-box").hidden = !hlt.auth;
+  } catch (err) {
+    el.textContent = "● server unreachable";
+    el.className = "status status-down";
+  }
+}
+
+async function setupViewer() {
+  const box = $("#viewer-box");
+  const ok = await app.viewer.connect();
+  if (!ok) {
+    box.replaceChildren(
+      h("p", { class: "note" }, "No 3D viewer runs beside this server. Start the lab with the viewer enabled to see the body in 3D here."),
+    );
+    return;
+  }
+  box.replaceChildren(
+    h("iframe", { id: "viewer-frame", src: app.viewer.url, title: "3D view of the body (viser)", loading: "eager", allow: "fullscreen" }),
+    h(
+      "div",
+      { class: "viewer-actions" },
+      h("button", { type: "button", class: "btn-small", id: "viewer-play", onclick: () => app.viewer.set({ playing: !app.viewer.state?.playing }) }, "▶ Play"),
+      h("label", { for: "viewer-time", class: "sr-only" }, "3D view time (s)"),
+      h("input", {
+        type: "range",
+        id: "viewer-time",
+        min: 0,
+        max: 1,
+        step: 0.01,
+        value: 0,
+        oninput: (e) => app.viewer.set({ time: Number(e.target.value), playing: false }),
+      }),
+      h("output", { id: "viewer-time-out", for: "viewer-time" }, "0.00 s"),
+      h("label", { for: "viewer-speed", class: "sr-only" }, "Playback speed"),
+      h(
+        "select",
+        { id: "viewer-speed", onchange: (e) => app.viewer.set({ speed: Number(e.target.value) }) },
+        [0.25, 0.5, 1, 2, 4].map((v) => h("option", { value: v, selected: v === 1 }, `${v}×`)),
+      ),
+      h("a", { href: app.viewer.url, target: "_blank", rel: "noopener", class: "btn-small btn-quiet", title: "Open the 3D view, with its full panel, in a new tab" }, "⤢"),
+    ),
+  );
+}
+
+function onViewerState(state) {
+  app.results.setMarker(state.runs.length ? state.time : null);
+  const play = $("#viewer-play");
+  if (play) play.textContent = state.playing ? "❚❚ Pause" : "▶ Play";
+  const slider = $("#viewer-time");
+  if (slider && document.activeElement !== slider) {
+    slider.max = String(Math.max(state.duration, 0.01));
+    slider.value = String(state.time);
+  }
+  const out = $("#viewer-time-out");
+  if (out) out.textContent = `${state.time.toFixed(2)} s`;
+}
+
+// ------------------------------------------------------------------ init
+async function init() {
+  app.viewer = new ViewerLink(onViewerState);
+  app.form = new ExperimentForm($("#experiment"), {
+    onChange: () => {
+      refreshJson();
+      refreshSweepParams();
+    },
+  });
+  app.compare = new CompareView($("#compare"), {
+    viewer: app.viewer,
+    onSelection: (ids) => ($("#compare-count").textContent = String(ids.length)),
+  });
+  app.results = new ResultsView($("#results"), {
+    viewer: app.viewer,
+    onCompare: (id) => {
+      app.compare.add(id);
+      toast(`Added to the comparison (${app.compare.ids.length} runs)`);
+    },
+    onLoadSpec: (spec) => app.form.load(spec).then(() => toast("Loaded the run's spec into the form")),
+  });
+  app.runs = new RunList($("#run-search"), $("#runs-table"), {
+    onOpen: (id) => openRun(id),
+    isSelected: (id) => app.compare.has(id),
+    onToggle: (id, on) => (on ? app.compare.add(id) : app.compare.remove(id)),
+  });
+  app.queue = new JobQueue($("#queue"), {
+    onDone: (job) => {
+      if (job.state === "done") {
+        toast(`${job.name}: ${job.outcome || "done"}`);
+        openRun(job.run_id);
+      } else toast(`${job.name}: ${job.state}${job.error ? `: ${job.error.split("\n")[0]}` : ""}`, "error");
+    },
+    onOpen: (runId, sweepId) => (sweepId ? openSweep(sweepId) : openRun(runId)),
+  });
+
+  setupTabs();
+  $("#api-key").value = apiKey();
+  $("#api-key").addEventListener("change", (e) => {
+    setApiKey(e.target.value.trim());
+    checkHealth();
+    app.queue.poll();
+  });
+  $("#launch").addEventListener("click", launchRun);
+  $("#reset").addEventListener("click", async () => {
+    $("#preset").value = "";
+    $("#preset-desc").textContent = "";
+    await app.form.reset();
+    toast("Reset to the library defaults");
+  });
+  $("#launch-sweep").addEventListener("click", launchSweep);
+  $("#sweep-param").addEventListener("change", () => (onSweepParam(), showSweepPreview()));
+  for (const id of ["#sweep-from", "#sweep-to", "#sweep-steps"]) $(id).addEventListener("input", showSweepPreview);
+  $("#json").addEventListener("toggle", refreshJson);
+  $("#apply-json").addEventListener("click", applyJson);
+  $("#compare-selected").addEventListener("click", () => selectTab("compare"));
+  $("#runs-prev").addEventListener("click", () => app.runs.page(-1));
+  $("#runs-next").addEventListener("click", () => app.runs.page(1));
+
+  await checkHealth();
+  setInterval(checkHealth, 15000);
+  await Promise.all([loadPresets(), app.form.reset(), setupViewer()]);
+  app.queue.start();
+  document.body.dataset.ready = "1";
+}
+
+async function openRun(runId) {
+  selectTab("results");
+  await app.results.open(runId);
+}
+
+async function openSweep(sweepId) {
+  try {
+    await app.compare.setSweep(sweepId);
+    selectTab("compare");
+  } catch (err) {
+    toast(err.message, "error");
+  }
+}
+
+// For tests and the console: the app's parts.
+window.declab = app;
+init();

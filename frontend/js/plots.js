@@ -1,0 +1,280 @@
+// Interactive plots on uPlot (vendor/uplot, MIT): zoom by dragging, double-click
+// to zoom out, hover values in the legend, click a legend entry to hide or show
+// a series, a shared cursor across the plots of a view, and a time marker that
+// follows the 3D viewer.
+//
+// Long traces are down-sampled for display: every plot keeps the full arrays
+// and draws, per pixel column, the first/min/max/last sample of each series
+// (so peaks survive) over the whole record at screen resolution plus the
+// zoomed-in range at screen resolution again. A 60 s x 1 kHz record therefore
+// draws a few thousand points whatever its length.
+
+import uPlot from "../vendor/uplot/uPlot.esm.js";
+
+const HEIGHT = 220;
+
+/**
+ * Indices that represent samples [i0, i1) in `buckets` columns: each bucket's
+ * first, last, and each series' min and max.
+ */
+export function bucketIndices(ys, i0, i1, buckets, out = new Set()) {
+  const n = i1 - i0;
+  if (n <= 0) return out;
+  if (n <= buckets * 4) {
+    for (let i = i0; i < i1; i++) out.add(i);
+    return out;
+  }
+  const size = n / buckets;
+  for (let b = 0; b < buckets; b++) {
+    const s = i0 + Math.floor(b * size);
+    const e = Math.min(i1, i0 + Math.floor((b + 1) * size));
+    if (e <= s) continue;
+    out.add(s);
+    out.add(e - 1);
+    for (const y of ys) {
+      let lo = s, hi = s;
+      for (let i = s + 1; i < e; i++) {
+        const v = y[i];
+        if (v < y[lo]) lo = i;
+        if (v > y[hi]) hi = i;
+      }
+      out.add(lo);
+      out.add(hi);
+    }
+  }
+  return out;
+}
+
+/** First index with x[i] >= v (x ascending). */
+export function lowerBound(x, v) {
+  let lo = 0, hi = x.length;
+  while (lo < hi) {
+    const mid = (lo + hi) >> 1;
+    if (x[mid] < v) lo = mid + 1;
+    else hi = mid;
+  }
+  return lo;
+}
+
+function markerPlugin(plot) {
+  return {
+    hooks: {
+      draw: [
+        (u) => {
+          const t = plot.markerTime;
+          if (t === null || t === undefined) return;
+          const { min, max } = u.scales.x;
+          if (t < min || t > max) return;
+          const x = Math.round(u.valToPos(t, "x", true));
+          const ctx = u.ctx;
+          ctx.save();
+          ctx.strokeStyle = "#e8590c";
+          ctx.lineWidth = 2 * devicePixelRatio;
+          ctx.beginPath();
+          ctx.moveTo(x, u.bbox.top);
+          ctx.lineTo(x, u.bbox.top + u.bbox.height);
+          ctx.stroke();
+          ctx.restore();
+        },
+      ],
+    },
+  };
+}
+
+/**
+ * One time-trace plot.
+ *
+ * @param {HTMLElement} container
+ * @param {object} o
+ * @param {string} o.title
+ * @param {Float64Array|number[]} o.x  time, s
+ * @param {Array<{label:string, unit:string, color:string, values:ArrayLike<number>, scale?:string, dash?:number[]}>} o.series
+ * @param {string} [o.syncKey]  plots with the same key share the cursor
+ * @param {(t:number)=>void} [o.onHover]  called with the hovered time
+ */
+export class TracePlot {
+  constructor(container, o) {
+    this.container = container;
+    this.x = Float64Array.from(o.x);
+    this.ys = o.series.map((s) => Float64Array.from(s.values, (v) => (v === null ? NaN : v)));
+    this.markerTime = null;
+    this.onHover = o.onHover || null;
+    this._resampling = false;
+    const units = [...new Set(o.series.map((s) => s.scale || s.unit))];
+    const scales = { x: { time: false } };
+    for (const u of units) scales[u] = { auto: true };
+    const axes = [{ label: "time (s)", labelSize: 18, size: 36 }];
+    units.slice(0, 2).forEach((u, i) => {
+      axes.push({ scale: u, label: u, labelSize: 18, size: 56, side: i === 0 ? 3 : 1, grid: { show: i === 0 } });
+    });
+    const opts = {
+      title: o.title,
+      width: Math.max(320, container.clientWidth || 600),
+      height: o.height || HEIGHT,
+      scales,
+      axes,
+      series: [
+        { label: "t (s)", value: (u, v) => (v === null || v === undefined ? "–" : v.toFixed(3)) },
+        ...o.series.map((s) => ({
+          label: s.unit ? `${s.label} (${s.unit})` : s.label,
+          stroke: s.color,
+          width: 1.5,
+          scale: s.scale || s.unit,
+          dash: s.dash,
+          value: (u, v) => (v === null || v === undefined ? "–" : Number(v.toPrecision(4)).toString()),
+        })),
+      ],
+      cursor: {
+        sync: o.syncKey ? { key: o.syncKey } : undefined,
+        drag: { x: true, y: false },
+      },
+      legend: { live: true },
+      plugins: [markerPlugin(this)],
+      hooks: {
+        setScale: [(u, key) => key === "x" && this._resample()],
+        setCursor: [
+          (u) => {
+            const i = u.cursor.idx;
+            if (this.onHover && i !== null && i !== undefined && u.data[0][i] !== undefined) {
+              this.onHover(u.data[0][i]);
+            }
+          },
+        ],
+      },
+    };
+    this.u = new uPlot(opts, this._display(0, this.x.length, opts.width), container);
+    this._observer = new ResizeObserver(() => this.resize());
+    this._observer.observe(container);
+  }
+
+  /** Displayed arrays for the view [i0, i1): whole record + view, each at screen resolution. */
+  _display(i0, i1, width) {
+    const buckets = Math.max(100, Math.floor(width));
+    const idx = bucketIndices(this.ys, 0, this.x.length, buckets);
+    if (i0 > 0 || i1 < this.x.length) bucketIndices(this.ys, i0, i1, buckets, idx);
+    const order = Int32Array.from(idx).sort();
+    const pick = (arr) => Float64Array.from(order, (i) => arr[i]);
+    return [pick(this.x), ...this.ys.map(pick)];
+  }
+
+  _resample() {
+    if (this._resampling || !this.u) return;
+    const { min, max } = this.u.scales.x;
+    if (min === null || max === null || min === undefined) return;
+    const i0 = Math.max(0, lowerBound(this.x, min) - 1);
+    const i1 = Math.min(this.x.length, lowerBound(this.x, max) + 1);
+    this._resampling = true;
+    try {
+      this.u.setData(this._display(i0, i1, this.u.bbox.width / devicePixelRatio), false);
+    } finally {
+      this._resampling = false;
+    }
+  }
+
+  /** Draw the 3D viewer's time as a vertical line (null hides it). */
+  setMarker(t) {
+    this.markerTime = t;
+    this.u.redraw(false, false);
+  }
+
+  /** Number of points drawn now (for tests). */
+  get drawnPoints() {
+    return this.u.data[0].length;
+  }
+
+  resize() {
+    const w = this.container.clientWidth;
+    if (w > 0 && Math.abs(w - this.u.width) > 2) this.u.setSize({ width: w, height: this.u.height });
+  }
+
+  destroy() {
+    this._observer.disconnect();
+    this.u.destroy();
+  }
+}
+
+/**
+ * Points of y against x (a sweep: a metric against a swept parameter), one
+ * series per group, sorted by x.
+ */
+export function scatterPlot(container, { title, xLabel, yLabel, groups }) {
+  const xs = [...new Set(groups.flatMap((g) => g.x))].sort((a, b) => a - b);
+  const data = [Float64Array.from(xs)];
+  for (const g of groups) {
+    const col = new Array(xs.length).fill(null);
+    g.x.forEach((x, i) => {
+      col[xs.indexOf(x)] = g.y[i];
+    });
+    data.push(col);
+  }
+  return new uPlot(
+    {
+      title,
+      width: Math.max(320, container.clientWidth || 600),
+      height: 260,
+      scales: { x: { time: false } },
+      axes: [{ label: xLabel }, { label: yLabel, size: 60 }],
+      series: [
+        { label: xLabel },
+        ...groups.map((g) => ({
+          label: g.label,
+          stroke: g.color,
+          width: 1,
+          spanGaps: true,
+          points: { show: true, size: 8, fill: g.color },
+        })),
+      ],
+    },
+    data,
+    container,
+  );
+}
+
+/** A Bode plot (gain on log axes, phase in deg) of reference and simulated FRFs. */
+export function bodePlots(container, curves) {
+  const freqs = [...new Set(curves.flatMap((c) => c.frequency_hz))].sort((a, b) => a - b);
+  const col = (c, key) =>
+    freqs.map((f) => {
+      const i = c.frequency_hz.indexOf(f);
+      return i < 0 ? null : c[key][i];
+    });
+  const series = (key) => [
+    { label: "f (Hz)" },
+    ...curves.map((c) => ({
+      label: c.label,
+      stroke: c.color,
+      width: c.reference ? 3 : 1.5,
+      dash: c.reference ? [6, 4] : undefined,
+      spanGaps: true,
+      points: { show: true, size: 6 },
+      value: (u, v) => (v === null || v === undefined ? "–" : Number(v.toPrecision(3)).toString()),
+    })),
+  ];
+  const width = Math.max(320, container.clientWidth || 600);
+  const xAxis = { label: "frequency (Hz)" };
+  const gain = new uPlot(
+    {
+      title: "Gain",
+      width,
+      height: 220,
+      scales: { x: { time: false, distr: 3 }, y: { distr: 3 } },
+      axes: [xAxis, { label: "gain (deg/deg)", size: 60 }],
+      series: series("gain"),
+    },
+    [freqs, ...curves.map((c) => col(c, "gain"))],
+    container,
+  );
+  const phase = new uPlot(
+    {
+      title: "Phase",
+      width,
+      height: 220,
+      scales: { x: { time: false, distr: 3 } },
+      axes: [xAxis, { label: "phase (deg)", size: 60 }],
+      series: series("phase_deg"),
+    },
+    [freqs, ...curves.map((c) => col(c, "phase_deg"))],
+    container,
+  );
+  return [gain, phase];
+}

@@ -1,0 +1,282 @@
+// One run's results: what it was, how it ended, its sway metrics, its time
+// traces (platform, segments in space, COM, joint angles, torques by source,
+// estimates against true values, push force) and the Bode plot.
+
+import { download, get } from "./api.js";
+import { seriesColor } from "./colors.js";
+import { fmt, h, timeAgo, toast } from "./dom.js";
+import { bodePlots, TracePlot } from "./plots.js";
+import { columnUnit, metricDisplay } from "./units.js";
+
+/** Samples fetched per trace group (60 s at 1 kHz -> every 4th sample). */
+export const TRACE_POINTS = 15000;
+
+const SOURCES = ["servo", "passive", "tilt", "gravity", "acceleration", "contact"];
+const ESTIMATES = ["tilt", "gravity", "acceleration", "contact"];
+
+/** The trace groups a run's columns allow: [{id, title, columns, dashed?, pick?}]. */
+export function traceGroups(columns, joint) {
+  const has = new Set(columns);
+  const only = (cols) => cols.filter((c) => has.has(c));
+  const links = columns.filter((c) => c.endsWith("_angle_space")).map((c) => c.slice(0, -"_angle_space".length));
+  const joints = columns.filter((c) => /_torque$/.test(c)).map((c) => c.slice(0, -"_torque".length));
+  const j = joints.includes(joint) ? joint : joints[0];
+  const groups = [
+    {
+      id: "platform",
+      title: "Platform: tilt and translation",
+      columns: only(["support_tilt", "support_tilt_command", "support_translation", "support_translation_command"]),
+      dashed: (c) => c.endsWith("_command"),
+    },
+    { id: "segments", title: "Segments in space (+ leans forward)", columns: only([...links.map((l) => `${l}_angle_space`), "com_angle"]) },
+    { id: "com", title: "Body COM and centre of pressure", columns: only(["com_x", "cop_x"]) },
+    {
+      id: "joints",
+      title: "Joint angles and set points",
+      columns: only(joints.flatMap((x) => [`${x}_angle`, `${x}_set_point`])),
+      dashed: (c) => c.endsWith("_set_point"),
+    },
+    {
+      id: "torques",
+      title: `Torques by source: ${j}`,
+      columns: only([`${j}_torque`, ...SOURCES.map((s) => `${j}_torque_${s}`)]),
+      pick: { joints, joint: j },
+    },
+    {
+      id: "estimates",
+      title: `Estimates and true values: ${j}`,
+      columns: only(ESTIMATES.flatMap((e) => [`${j}_est_${e}`, `${j}_true_${e}`])),
+      dashed: (c) => c.includes("_true_"),
+      pair: true,
+      pick: { joints, joint: j },
+    },
+    { id: "push", title: "Push force", columns: only(["push_force"]) },
+  ];
+  return groups.filter((g) => g.columns.length);
+}
+
+const flat = (values) => values.every((v) => v === null || v === 0);
+
+/**
+ * The columns worth drawing: a platform degree of freedom whose command is
+ * zero throughout is left out (its tracking error is noise), and so are
+ * signals that are exactly zero (an estimate that is off), unless nothing
+ * else is left.
+ */
+export function visibleColumns(columns, data) {
+  let keep = columns.filter((c) => {
+    const dof = c.replace(/_command$/, "");
+    if (dof === "support_tilt" || dof === "support_translation") {
+      const cmd = data[`${dof}_command`];
+      return !cmd || !flat(cmd);
+    }
+    return true;
+  });
+  const nonzero = keep.filter((c) => !flat(data[c]));
+  if (nonzero.length) keep = nonzero;
+  return keep.length ? keep : columns.slice(0, 1);
+}
+
+export class ResultsView {
+  /**
+   * @param {HTMLElement} root
+   * @param {{viewer: import("./viewer.js").ViewerLink, onCompare:(id)=>void, onLoadSpec:(spec)=>void}} o
+   */
+  constructor(root, { viewer, onCompare, onLoadSpec }) {
+    this.root = root;
+    this.viewer = viewer;
+    this.onCompare = onCompare;
+    this.onLoadSpec = onLoadSpec;
+    this.plots = [];
+    this.runId = null;
+    this.joint = null;
+    this.marker = null;
+  }
+
+  async open(runId) {
+    this.runId = runId;
+    this._clear();
+    this.root.replaceChildren(h("p", { class: "hint" }, "Loading the run…"));
+    let record, probe;
+    try {
+      [record, probe] = await Promise.all([get(`/api/runs/${runId}`), get(`/api/runs/${runId}/traces`, { max_points: 2 })]);
+    } catch (err) {
+      this.root.replaceChildren(h("p", { class: "error" }, `Cannot open ${runId}: ${err.message}`));
+      return;
+    }
+    if (this.runId !== runId) return;
+    this.record = record;
+    this.columns = probe.columns;
+    this.root.replaceChildren(
+      this._header(record),
+      h("div", { class: "cards", id: "trace-cards" }),
+      h("section", { class: "card", "aria-labelledby": "bode-title" }, h("h3", { id: "bode-title" }, "Frequency response (Bode)"), h("div", { id: "bode" })),
+      this._metrics(record),
+    );
+    await this._drawTraces();
+    this._drawBode();
+    if (this.viewer.available) this.viewer.show([runId]).catch((err) => toast(`3D viewer: ${err.message}`, "error"));
+  }
+
+  _header(r) {
+    const outcome = h("span", { class: `badge badge-${r.outcome}` }, r.outcome + (r.fall_time ? ` at ${fmt(r.fall_time)} s` : ""));
+    const dl = (fmtName) => async () => {
+      try {
+        await download(`/api/runs/${r.run_id}/traces?format=${fmtName}`, `${r.name}-${r.run_id.slice(4, 12)}.${fmtName}`);
+      } catch (err) {
+        toast(err.message, "error");
+      }
+    };
+    return h(
+      "header",
+      { class: "run-header card" },
+      h("div", {}, h("h2", { id: "run-title" }, r.name, " ", outcome), h("p", { class: "hint" }, `${r.protocol} · ${fmt(r.duration_s)} s · seed ${r.seed} · ${timeAgo(r.created_at)} · `, h("code", {}, r.run_id))),
+      h("div", { class: "tags" }, r.tags.map((t) => h("span", { class: "tag" }, t))),
+      h(
+        "div",
+        { class: "actions" },
+        h("button", { type: "button", class: "btn-small", onclick: () => this.onCompare(r.run_id) }, "Add to compare"),
+        h("button", { type: "button", class: "btn-small", onclick: () => this._loadSpec() }, "Edit as new experiment"),
+        h("button", { type: "button", class: "btn-small", onclick: dl("csv") }, "CSV"),
+        h("button", { type: "button", class: "btn-small", onclick: dl("parquet") }, "Parquet"),
+      ),
+    );
+  }
+
+  async _loadSpec() {
+    try {
+      this.onLoadSpec(await get(`/api/runs/${this.runId}/spec`));
+    } catch (err) {
+      toast(err.message, "error");
+    }
+  }
+
+  _metrics(r) {
+    const keys = Object.keys(r.metrics).filter((k) => !["n_samples"].includes(k));
+    const rows = keys.map((k) => {
+      const m = metricDisplay(k, r.metrics[k]);
+      return h("tr", {}, h("th", { scope: "row" }, m.label), h("td", {}, fmt(m.value)), h("td", { class: "unit" }, m.unit));
+    });
+    return h(
+      "section",
+      { class: "card", "aria-labelledby": "metrics-title" },
+      h("h3", { id: "metrics-title" }, "Sway metrics"),
+      rows.length
+        ? h("table", { class: "metrics" }, h("thead", {}, h("tr", {}, h("th", {}, "metric"), h("th", {}, "value"), h("th", {}, "unit"))), h("tbody", {}, rows))
+        : h("p", { class: "hint" }, "No metrics recorded for this run."),
+    );
+  }
+
+  async _drawTraces() {
+    const box = this.root.querySelector("#trace-cards");
+    const groups = traceGroups(this.columns, this.joint);
+    const runId = this.runId;
+    const cards = groups.map((g) => {
+      const plot = h("div", { class: "plot", "data-group": g.id });
+      const card = h("section", { class: "card trace-card", "aria-label": g.title }, this._groupHead(g), plot);
+      box.append(card);
+      return { g, plot };
+    });
+    await Promise.all(
+      cards.map(async ({ g, plot }) => {
+        try {
+          const traces = await get(`/api/runs/${runId}/traces`, { columns: g.columns.join(","), max_points: TRACE_POINTS });
+          if (this.runId !== runId) return;
+          this._plotGroup(g, plot, traces);
+        } catch (err) {
+          plot.replaceChildren(h("p", { class: "error" }, err.message));
+        }
+      }),
+    );
+  }
+
+  _groupHead(g) {
+    if (!g.pick) return null;
+    const id = `pick-${g.id}`;
+    const sel = h(
+      "select",
+      { id, onchange: (e) => this._pickJoint(e.target.value) },
+      g.pick.joints.map((j) => h("option", { value: j, selected: j === g.pick.joint }, j)),
+    );
+    return h("div", { class: "group-head" }, h("label", { for: id }, "Joint "), sel);
+  }
+
+  async _pickJoint(joint) {
+    this.joint = joint;
+    this._clear();
+    this.root.querySelector("#trace-cards").replaceChildren();
+    await this._drawTraces();
+  }
+
+  _plotGroup(g, container, traces) {
+    const data = traces.data;
+    g = { ...g, columns: visibleColumns(g.columns, data) };
+    const base = (c) => c.replace(/_(est|true)_/, "_");
+    const colorKeys = g.pair ? [...new Set(g.columns.map(base))] : g.columns.map((c) => c.replace(/_command$/, "").replace(/_set_point$/, "_angle"));
+    const keyIndex = [...new Set(colorKeys)];
+    const series = g.columns.map((c) => {
+      const u = columnUnit(c);
+      const ck = g.pair ? base(c) : c.replace(/_command$/, "").replace(/_set_point$/, "_angle");
+      return {
+        label: u.label,
+        unit: u.unit,
+        color: seriesColor(keyIndex.indexOf(ck)),
+        dash: g.dashed && g.dashed(c) ? [6, 4] : undefined,
+        values: data[c].map((v) => (v === null ? null : v * u.scale)),
+      };
+    });
+    const plot = new TracePlot(container, {
+      title: g.title,
+      x: data.time,
+      series,
+      syncKey: "run",
+      onHover: (t) => this.viewer.seek(t),
+    });
+    plot.setMarker(this.marker);
+    this.plots.push(plot);
+    container.dataset.points = String(plot.drawnPoints);
+    container.dataset.samples = String(data.time.length);
+  }
+
+  async _drawBode() {
+    const box = this.root.querySelector("#bode");
+    let ref;
+    try {
+      ref = await get("/ui/reference-frf");
+    } catch (err) {
+      box.replaceChildren(h("p", { class: "error" }, err.message));
+      return;
+    }
+    const curves = Object.entries(ref.segments).map(([segment, r], i) => ({
+      label: `human ${segment} (${ref.name})`,
+      color: seriesColor(i + 2),
+      reference: true,
+      ...r,
+    }));
+    box.replaceChildren(
+      h(
+        "p",
+        { class: "note" },
+        "The lab server does not compute frequency responses yet, so only the human reference is drawn " +
+          "(Freiburg group means; the data set has no spread, so it is a line, not a band). " +
+          "Run a PRTS support-tilt protocol: its FRF will be plotted here once the API offers it.",
+      ),
+    );
+    const holder = h("div", { class: "bode-plots" });
+    box.append(holder);
+    this.bode = bodePlots(holder, curves);
+  }
+
+  /** The 3D viewer's time, drawn on every plot. */
+  setMarker(t) {
+    this.marker = t;
+    for (const p of this.plots) p.setMarker(t);
+  }
+
+  _clear() {
+    for (const p of this.plots) p.destroy();
+    this.plots = [];
+    for (const b of this.bode || []) b.destroy();
+    this.bode = null;
+  }
+}

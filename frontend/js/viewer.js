@@ -1,0 +1,111 @@
+// The 3D viewer (viser, its own port) in an iframe, kept in sync with the plots.
+//
+// The viewer beside the lab server exposes a small control endpoint
+// (backend/declab/viewer/control.py): POST /state sets the runs shown, the
+// time, play/pause; GET /state answers them. The dashboard posts the time its
+// plot cursor points at, and polls the state while the viewer plays, to draw
+// the viewer's time as a marker on every plot. Where the viewer is comes from
+// /ui/config.json (ports; the host is the one this page was loaded from).
+
+import { get } from "./api.js";
+
+const POLL_MS = 250;
+const SEND_MS = 80;
+
+export class ViewerLink {
+  /** @param {(state)=>void} onState  called with the viewer state while it changes */
+  constructor(onState) {
+    this.onState = onState;
+    this.base = null;
+    this.url = null;
+    this.state = null;
+    this._pendingTime = null;
+    this._sendTimer = null;
+    this._pollTimer = null;
+  }
+
+  /** Find the viewer; false if none runs beside this server. */
+  async connect() {
+    let config;
+    try {
+      config = await get("/ui/config.json");
+    } catch {
+      return false;
+    }
+    if (!config || !config.viewer_port) return false;
+    const host = location.hostname.includes(":") ? `[${location.hostname}]` : location.hostname;
+    this.url = `${location.protocol}//${host}:${config.viewer_port}/`;
+    this.base = `${location.protocol}//${host}:${config.viewer_control_port}`;
+    try {
+      await this._fetch("GET");
+    } catch {
+      this.base = null;
+      return false;
+    }
+    this._poll();
+    return true;
+  }
+
+  get available() {
+    return this.base !== null;
+  }
+
+  async _fetch(method, body) {
+    const init = { method };
+    if (body !== undefined) {
+      init.body = JSON.stringify(body);
+      init.headers = { "Content-Type": "application/json" };
+    }
+    const response = await fetch(`${this.base}/state`, init);
+    const payload = await response.json();
+    if (!response.ok) throw new Error(payload.detail || `viewer: HTTP ${response.status}`);
+    this._setState(payload);
+    return payload;
+  }
+
+  _setState(state) {
+    const changed = JSON.stringify(state) !== JSON.stringify(this.state);
+    this.state = state;
+    if (changed) this.onState(state);
+  }
+
+  async _poll() {
+    clearTimeout(this._pollTimer);
+    if (!document.hidden && this.base) {
+      try {
+        await this._fetch("GET");
+      } catch {
+        /* the viewer went away; keep trying quietly */
+      }
+    }
+    const fast = this.state && (this.state.playing || this.state.live_job);
+    this._pollTimer = setTimeout(() => this._poll(), fast ? POLL_MS : POLL_MS * 4);
+  }
+
+  /** Show these runs (the first solid, the rest as ghosts) from time 0. */
+  async show(runIds) {
+    if (!this.available) return null;
+    return this._fetch("POST", { runs: runIds, time: 0, playing: false });
+  }
+
+  async set(change) {
+    if (!this.available) return null;
+    return this._fetch("POST", change);
+  }
+
+  /** Move the viewer to time t (s); throttled, the latest time wins. */
+  seek(t) {
+    if (!this.available || (this.state && this.state.playing)) return;
+    this._pendingTime = t;
+    if (this._sendTimer) return;
+    this._sendTimer = setTimeout(async () => {
+      this._sendTimer = null;
+      const time = this._pendingTime;
+      try {
+        await this._fetch("POST", { time });
+      } catch {
+        /* ignore: the next move sends again */
+      }
+    }, SEND_MS);
+  }
+}

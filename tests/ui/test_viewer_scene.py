@@ -1,0 +1,235 @@
+"""The 3D viewer's scene matches the MuJoCo model and the recorded trial.
+
+Headless: a real ``viser.ViserServer(port=0)`` with no browser. A short trial
+is simulated here (the viewer itself never simulates), turned into a
+:class:`~declab.viewer.replay.Replay` from its trace columns, and drawn; at
+sampled frames every body's pose in the viser scene must equal MuJoCo's
+``mj_kinematics`` pose, every link's pitch must equal its recorded
+``<link>_angle_space``, and the drawn COM must be the recorded one.
+"""
+
+from __future__ import annotations
+
+import json
+import urllib.request
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+
+viser = pytest.importorskip("viser", reason="viser is not installed (pip install viser)")
+
+from declab.body.kinematics import chain_kinematics  # noqa: E402
+from declab.experiment import run_experiment  # noqa: E402
+from declab.spec import ExperimentSpec  # noqa: E402
+from declab.trial import Trial  # noqa: E402
+from declab.viewer.control import ControlServer  # noqa: E402
+from declab.viewer.replay import Replay, model_poses, qpos_columns  # noqa: E402
+from declab.viewer.scene import PUSH_ARROW_M_PER_N, BodyScene, capsule_mesh, model_geoms  # noqa: E402
+
+SPEC = {
+    "name": "viewer-scene",
+    "duration_s": 1.5,
+    "seed": 3,
+    "body": {"chain": "humanoid"},
+    "stimuli": [
+        {"protocol": "support_tilt_sine", "amplitude_deg": 3.0, "frequency_hz": 0.8},
+        {"protocol": "support_translation_sine", "amplitude_cm": 2.0, "frequency_hz": 0.6},
+        {
+            "protocol": "push",
+            "amplitude_n": 60.0,
+            "duration_ms": 300,
+            "start_s": 0.4,
+            "link": "hat",
+        },
+    ],
+}
+
+
+@pytest.fixture(scope="module")
+def trial() -> Trial:
+    return run_experiment(ExperimentSpec.model_validate(SPEC))
+
+
+@pytest.fixture(scope="module")
+def replay(trial: Trial) -> Replay:
+    traces = {c: trial.data[c].tolist() for c in trial.data.columns}
+    return Replay.from_traces("run_test", SPEC, traces)
+
+
+@pytest.fixture(scope="module")
+def server() -> Iterator[viser.ViserServer]:
+    srv = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    yield srv
+    srv.stop()
+
+
+def pitch(wxyz: np.ndarray) -> float:
+    """Rotation about +y of a quaternion that only rotates about y (rad)."""
+    w, x, y, z = wxyz
+    assert abs(x) < 1e-9 and abs(z) < 1e-9
+    return float(2.0 * np.arctan2(y, w))
+
+
+def test_capsule_mesh_is_closed_and_sized() -> None:
+    vertices, faces = capsule_mesh(0.1, 0.3)
+    assert np.isclose(vertices[:, 2].max(), 0.4) and np.isclose(vertices[:, 2].min(), -0.4)
+    assert np.allclose(np.hypot(vertices[:, 0], vertices[:, 1]).max(), 0.1)
+    # closed surface: every edge is shared by exactly two faces
+    edges: dict[tuple[int, int], int] = {}
+    for f in faces:
+        for a, b in ((f[0], f[1]), (f[1], f[2]), (f[2], f[0])):
+            key = (int(min(a, b)), int(max(a, b)))
+            edges[key] = edges.get(key, 0) + 1
+    assert set(edges.values()) == {2}
+
+
+def test_every_geom_is_drawn(server: viser.ViserServer, replay: Replay) -> None:
+    geoms = model_geoms(replay.body.model)
+    kinds = sorted(g.kind for g in geoms)
+    assert kinds == ["box", "box", "capsule", "capsule", "capsule"]
+    scene = BodyScene(server, replay.body.model, "geoms_check")
+    try:
+        assert len(scene.nodes) == len(geoms)
+        assert set(scene.frames) == {
+            "support_base",
+            "support",
+            "feet",
+            *replay.body.chain.link_names,
+        }
+    finally:
+        scene.remove()
+
+
+def test_link_poses_match_mujoco_and_the_trial(
+    server: viser.ViserServer, replay: Replay, trial: Trial
+) -> None:
+    scene = BodyScene(
+        server,
+        replay.body.model,
+        "run",
+        link_bodies=list(replay.body.chain.link_names),
+        push_link="hat",
+        push_height_m=0.3,
+    )
+    data = trial.data
+    chain = replay.body.chain
+    angles = data[[f"{n}_angle_space" for n in chain.link_names]].to_numpy()
+    kin = chain_kinematics(chain, data["support_translation"].to_numpy(), angles)
+    try:
+        frames = np.linspace(0, len(data) - 1, 12).astype(int)
+        for i in frames:
+            t = float(data["time"].iloc[i])
+            qpos = replay.qpos_at(t)
+            scene.set_qpos(qpos, replay.push_at(t))
+            reference = model_poses(replay.body, qpos)
+            for name, (pos, quat) in reference.items():
+                got_pos, got_quat = scene.body_pose(name)
+                np.testing.assert_allclose(got_pos, pos, atol=1e-6, err_msg=f"{name} at {t}")
+                # q and -q are the same rotation
+                sign = 1.0 if float(np.dot(got_quat, quat)) >= 0 else -1.0
+                np.testing.assert_allclose(got_quat, sign * quat, atol=1e-6)
+            for link in replay.body.chain.link_names:
+                _, quat = scene.body_pose(link)
+                recorded = float(data[f"{link}_angle_space"].iloc[i])
+                assert pitch(quat) == pytest.approx(recorded, abs=1e-6), (link, t)
+            _, support = scene.body_pose("support")
+            assert pitch(support) == pytest.approx(float(data["support_tilt"].iloc[i]), abs=1e-9)
+            support_pos, _ = scene.body_pose("support_base")
+            assert support_pos[0] == pytest.approx(float(data["support_translation"].iloc[i]))
+            # The drawn COM is the library's body COM (declab.body.kinematics),
+            # relative to the ankle, which moves with the support translation.
+            com = scene.com_position()
+            trans = float(data["support_translation"].iloc[i])
+            assert com[0] - trans == pytest.approx(float(kin.body_com_x[i]), abs=1e-6)
+            assert com[2] == pytest.approx(float(data["com_z"].iloc[i]), abs=1e-6)
+    finally:
+        scene.remove()
+
+
+def test_push_arrow_follows_the_force(server: viser.ViserServer, replay: Replay) -> None:
+    scene = BodyScene(server, replay.body.model, "push_check", push_link="hat", push_height_m=0.3)
+    try:
+        during = 0.55
+        scene.set_qpos(replay.qpos_at(during), replay.push_at(during))
+        assert replay.push_at(during) == pytest.approx(60.0)
+        assert scene.push.visible
+        (tail, tip) = np.asarray(scene.push.points)[0]
+        assert tip[0] - tail[0] == pytest.approx(60.0 * PUSH_ARROW_M_PER_N, rel=1e-5)
+        scene.set_qpos(replay.qpos_at(1.2), replay.push_at(1.2))
+        assert not scene.push.visible
+    finally:
+        scene.remove()
+
+
+def test_com_projection_lies_on_the_tilted_support(
+    server: viser.ViserServer, replay: Replay
+) -> None:
+    scene = BodyScene(server, replay.body.model, "projection_check")
+    try:
+        qpos = replay.qpos_at(1.0)
+        scene.set_qpos(qpos)
+        foot = scene.com_projection(scene.com_position())
+        support = scene.body_ids["support"]
+        rot = np.asarray(scene.data.xmat[support]).reshape(3, 3)
+        origin = np.asarray(scene.data.xpos[support])
+        local = rot.T @ (foot - origin)
+        top = replay.body.model.geom("platform").pos[2] + replay.body.model.geom("platform").size[2]
+        assert local[2] == pytest.approx(top, abs=1e-9)
+        assert foot[0] == pytest.approx(scene.com_position()[0])
+    finally:
+        scene.remove()
+
+
+def test_replay_columns_and_interpolation(replay: Replay) -> None:
+    assert qpos_columns(replay.body) == [
+        "support_translation",
+        "support_tilt",
+        "ankle_angle",
+        "knee_angle",
+        "hip_angle",
+    ]
+    t0, t1 = float(replay.time[10]), float(replay.time[11])
+    mid = replay.qpos_at(0.5 * (t0 + t1))
+    np.testing.assert_allclose(mid, 0.5 * (replay.qpos[10] + replay.qpos[11]))
+    np.testing.assert_allclose(replay.qpos_at(-5.0), replay.qpos[0])
+    np.testing.assert_allclose(replay.qpos_at(1e9), replay.qpos[-1])
+
+
+def _http(method: str, url: str, body: Any = None) -> tuple[int, Any]:
+    data = None if body is None else json.dumps(body).encode()
+    req = urllib.request.Request(url, data=data, method=method)
+    req.add_header("Content-Type", "application/json")
+    try:
+        with urllib.request.urlopen(req, timeout=5) as resp:
+            return resp.status, json.loads(resp.read())
+    except urllib.error.HTTPError as err:
+        return err.code, json.loads(err.read())
+
+
+def test_control_endpoint_round_trip() -> None:
+    state: dict[str, Any] = {"time": 0.0}
+
+    def set_state(change: dict[str, Any]) -> dict[str, Any]:
+        if "time" in change and not isinstance(change["time"], int | float):
+            raise ValueError("time must be a number")
+        state.update(change)
+        return state
+
+    control = ControlServer("127.0.0.1", 0, lambda: state, set_state)
+    control.start()
+    base = f"http://127.0.0.1:{control.port}"
+    try:
+        assert _http("GET", f"{base}/state") == (200, {"time": 0.0})
+        assert _http("POST", f"{base}/state", {"time": 2.5}) == (200, {"time": 2.5})
+        status, payload = _http("POST", f"{base}/state", {"time": "soon"})
+        assert status == 422 and "number" in payload["detail"]
+        status, _ = _http("POST", f"{base}/state", [1, 2])
+        assert status == 422
+        assert _http("GET", f"{base}/nothing")[0] == 404
+        req = urllib.request.Request(f"{base}/state", method="OPTIONS")
+        with urllib.request.urlopen(req, timeout=5) as resp:
+            assert resp.headers["Access-Control-Allow-Origin"] == "*"
+    finally:
+        control.stop()
