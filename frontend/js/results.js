@@ -240,28 +240,44 @@ export class ResultsView {
 
   async _drawBode() {
     const box = this.root.querySelector("#bode");
-    let ref;
+    const runId = this.runId;
+    let ref, frf;
     try {
-      ref = await get("/ui/reference-frf");
+      [ref, frf] = await Promise.all([get("/ui/reference-frf"), get(`/api/runs/${runId}/frf`)]);
     } catch (err) {
       box.replaceChildren(h("p", { class: "error" }, err.message));
       return;
     }
-    const curves = Object.entries(ref.segments).map(([segment, r], i) => ({
-      label: `human ${segment} (${ref.name})`,
-      color: seriesColor(i + 2),
-      reference: true,
-      ...r,
-    }));
-    box.replaceChildren(
-      h(
-        "p",
-        { class: "note" },
-        "The lab server does not compute frequency responses yet, so only the human reference is drawn " +
-          "(Freiburg group means; the data set has no spread, so it is a line, not a band). " +
-          "Run a PRTS support-tilt protocol: its FRF will be plotted here once the API offers it.",
-      ),
-    );
+    if (this.runId !== runId) return;
+    // The run's own FRFs: every PRTS stimulus, every segment, binned to the lab frequencies.
+    const curves = [];
+    frf.frf.forEach((entry, k) => {
+      Object.entries(entry.segments).forEach(([segment, seg], i) => {
+        curves.push({
+          label: `${segment} / ${entry.input} (${entry.gain_unit})`,
+          color: seriesColor(i + 3 * k),
+          ...seg,
+        });
+      });
+    });
+    const tilt = frf.frf.some((e) => e.stimulus === "support_tilt_prts");
+    if (tilt) {
+      Object.entries(ref.segments).forEach(([segment, r], i) => {
+        curves.push({ label: `human ${segment} (${ref.name})`, color: seriesColor(i), reference: true, ...r });
+      });
+    }
+    const notes = [];
+    if (!frf.frf.length) {
+      notes.push("This run has no PRTS stimulus, so it has no frequency response. Run a PRTS support-tilt preset to see one against the human reference.");
+    }
+    const score = frf.human_likeness;
+    if (score && score.applicable) {
+      const parts = Object.entries(score.scores).map(([seg, v]) => `${seg} ${Number(v).toFixed(2)}`);
+      notes.push(`Human likeness against ${score.reference} (0 = identical): ${parts.join(", ")}; mean ${Number(score.mean).toFixed(2)}. ${score.note || ""}`);
+    }
+    if (tilt) notes.push("Dashed: human group means (the data set has no spread, so it is a line, not a band).");
+    box.replaceChildren(...notes.map((n) => h("p", { class: "note" }, n)));
+    if (!curves.length) return;
     const holder = h("div", { class: "bode-plots" });
     box.append(holder);
     this.bode = bodePlots(holder, curves);

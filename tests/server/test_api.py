@@ -319,3 +319,29 @@ def test_oversized_trace_answers_are_refused(
     assert r.status_code == 422 and "max_points" in r.text
     assert client.get(url, params={"columns": "com_angle", "max_points": 400}).status_code == 200
     assert client.get(url, params={"format": "parquet"}).status_code == 200
+
+
+def test_a_prts_run_has_its_frf_and_human_likeness(client: TestClient) -> None:
+    raw = short_spec(duration_s=40.0).model_dump(mode="json")
+    raw["stimuli"] = [{"protocol": "support_tilt_prts", "peak_to_peak_deg": 1.0, "cycles": 2}]
+    created = submit(client, raw)
+    job = wait_for_jobs(client, [created["job_id"]])[created["job_id"]]
+    assert job["state"] == "done", job
+    run_id = created["run_id"]
+    frf = client.get(f"/api/runs/{run_id}/frf").json()
+    assert frf["run_id"] == run_id and len(frf["frf"]) == 1
+    tilt = frf["frf"][0]
+    assert tilt["stimulus"] == "support_tilt_prts" and "leg" in tilt["segments"]
+    score = frf["human_likeness"]["scores"]
+    assert set(score) >= {"leg", "trunk"} and all(v > 0 for v in score.values())
+    metrics = client.get(f"/api/runs/{run_id}/metrics").json()["metrics"]
+    assert metrics["human_likeness_leg"] == pytest.approx(score["leg"])
+    assert client.get(f"/api/runs/{run_id}/analysis").json()["sway"]
+
+
+def test_a_run_without_prts_has_an_empty_frf(client: TestClient) -> None:
+    created = submit(client, short_spec().model_dump(mode="json"))
+    assert wait_for_jobs(client, [created["job_id"]])[created["job_id"]]["state"] == "done"
+    frf = client.get(f"/api/runs/{created['run_id']}/frf").json()
+    assert frf["frf"] == []
+    assert client.get("/api/runs/run_" + "0" * 32 + "/frf").status_code == 404

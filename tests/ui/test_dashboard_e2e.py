@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import io
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -144,7 +145,8 @@ def test_run_reaches_done_and_plots_traces(
     assert hip["gravity"]["gain"] == pytest.approx(0.6)
     assert spec["duration_s"] == pytest.approx(float(DURATION_S))
     assert page.locator("table.metrics tbody tr").count() > 5
-    page.locator("#bode .u-over").first.wait_for()
+    # A sine-tilt run has no frequency response: the Bode card says so.
+    page.locator("#bode .note", has_text="no PRTS stimulus").wait_for()
     _shot(page, artifacts, "03-results.png")
 
 
@@ -215,6 +217,35 @@ def test_compare_two_runs_and_export_csv(
     assert header[0] == "time_s" and len(header) == 3
     assert sum(1 for h in header if h.endswith(":com_angle")) == 2
     assert len(rows) > 100
+
+
+def test_a_prts_run_shows_its_bode_plot_against_the_human_reference(
+    session: dict[str, Any], lab: Any, artifacts: Path
+) -> None:
+    page = session["page"]
+    spec = {
+        "name": "prts-bode",
+        "duration_s": 40.0,
+        "tags": ["prts-bode"],
+        "body": {"chain": "dip"},
+        "stimuli": [{"protocol": "support_tilt_prts", "peak_to_peak_deg": 1.0, "cycles": 2}],
+    }
+    with lab.api() as api:
+        created = api.post("/api/runs", json=spec).json()
+        deadline = time.monotonic() + 120
+        while api.get(f"/api/jobs/{created['job_id']}").json()["state"] != "done":
+            assert time.monotonic() < deadline
+            time.sleep(0.3)
+    page.click("#tab-btn-runs")
+    page.fill("#q-tag", "prts-bode")
+    page.click("#run-search button[type=submit]")
+    page.wait_for_function("() => document.querySelectorAll('#runs-table tbody tr').length === 1")
+    page.locator("#runs-table tbody button", has_text="Open").click()
+    page.locator("#bode .note", has_text="Human likeness").wait_for()
+    legend = page.locator("#bode .u-legend").first.inner_text()
+    assert "leg / support_tilt" in legend and "human leg" in legend  # simulated + reference
+    page.locator("#bode .u-over").first.scroll_into_view_if_needed()
+    _shot(page, artifacts, "06-bode.png")
 
 
 def test_long_traces_are_downsampled_for_display(session: dict[str, Any]) -> None:

@@ -35,6 +35,7 @@ from declab.store.catalog import RunRecord
 from declab.store.flatten import flatten
 from declab.store.runs import RunStore
 from declab.store.sqlite import Database
+from declab.trial import Trial
 from declab.version import __version__
 
 __all__ = [
@@ -163,31 +164,33 @@ class _Progress:
             self.queue.set_progress(job_id, attempt, fraction, conn=self.conn)
 
 
-def _summary_metrics(data: pd.DataFrame) -> dict[str, float]:
-    """Summary metrics from :mod:`declab.analysis`, or none while it does not exist."""
-    summary_metrics = _find_summary_metrics()
-    if summary_metrics is None:
-        return {}
+def _summary_metrics(data: pd.DataFrame, analysis: dict[str, Any] | None) -> dict[str, float]:
+    """The catalog's searchable metrics: sway metrics plus, for a tilt PRTS, the
+    human-likeness score per segment (``human_likeness_<segment>``)."""
+    from declab.analysis import summary_metrics
+
     try:
-        metrics = summary_metrics(data)
+        metrics: dict[str, Any] = dict(summary_metrics(data))
     except Exception:  # a metric bug must not lose the trial
         log.exception("summary_metrics failed; the run is recorded without metrics")
-        return {}
+        metrics = {}
+    scores = ((analysis or {}).get("human_likeness") or {}).get("scores") or {}
+    if isinstance(scores, dict):
+        for segment, value in scores.items():
+            metrics[f"human_likeness_{segment}"] = value
     return {str(k): float(v) for k, v in metrics.items() if _finite(v)}
 
 
-def _find_summary_metrics() -> Callable[[pd.DataFrame], dict[str, float]] | None:
-    import importlib
+def _analysis(trial: Trial) -> dict[str, Any] | None:
+    """The lab report of the trial (FRFs, human likeness, metrics), computed once
+    here so that the API only reads it; ``None`` if the analysis fails."""
+    from declab.analysis.report import analyze_trial
 
-    for module_name in ("declab.analysis", "declab.analysis.sway"):
-        try:
-            module = importlib.import_module(module_name)
-        except ImportError:
-            continue
-        fn = getattr(module, "summary_metrics", None)
-        if callable(fn):
-            return fn
-    return None
+    try:
+        return analyze_trial(trial)
+    except Exception:  # the analysis must not lose the trial
+        log.exception("analyze_trial failed; the run is recorded without its analysis")
+        return None
 
 
 def _finite(value: Any) -> bool:
@@ -216,7 +219,7 @@ def execute_job(task: JobTask) -> JobResult:
         return JobResult(task.job_id, task.attempt, "failed", error=f"{exc!r}\n{detail}")
 
     try:
-        record = _record(task, spec, trial.data, trial.metadata, trial.outcome, trial.fall_time)
+        record = _record(task, spec, trial)
     except Exception as exc:
         detail = "".join(traceback.format_exception(exc)[-20:])
         return JobResult(
@@ -226,14 +229,10 @@ def execute_job(task: JobTask) -> JobResult:
     return JobResult(task.job_id, task.attempt, "done", record=record, timings=timings)
 
 
-def _record(
-    task: JobTask,
-    spec: ExperimentSpec,
-    data: pd.DataFrame,
-    trial_metadata: dict[str, Any],
-    outcome: str,
-    fall_time: float | None,
-) -> RunRecord:
+def _record(task: JobTask, spec: ExperimentSpec, trial: Trial) -> RunRecord:
+    data, trial_metadata = trial.data, trial.metadata
+    outcome, fall_time = trial.outcome, trial.fall_time
+    analysis = _analysis(trial)
     versions = {**package_versions(), **_trial_versions(trial_metadata)}
     spec_json = spec.model_dump(mode="json")
     created_at = time.time()
@@ -249,6 +248,7 @@ def _record(
         "seed": spec.seed,
         "versions": versions,
         "trial": trial_metadata,
+        "analysis": analysis,
     }
     path = _store(task.store_uri).write(task.run_id, spec.protocol, data, file_metadata)
     return RunRecord(
@@ -270,7 +270,7 @@ def _record(
         spec=spec_json,
         params=flatten(spec_json),
         tags=list(spec.tags),
-        metrics=_summary_metrics(data),
+        metrics=_summary_metrics(data, analysis),
     )
 
 

@@ -146,6 +146,39 @@ def get_run_metrics(run_id: RunIdPath, lab: LabDep, _principal: CurrentUser) -> 
     )
 
 
+def _analysis(lab: Lab, run_id: str) -> dict[str, Any]:
+    record = _record(lab, run_id)
+    try:
+        analysis = lab.store.read_metadata(record.path).get("analysis")
+    except StoreError as exc:
+        raise not_found(f"run file of {run_id}") from exc
+    if not isinstance(analysis, dict):
+        raise not_found(f"analysis of run {run_id}")
+    return analysis
+
+
+@router.get("/runs/{run_id}/analysis")
+def get_run_analysis(run_id: RunIdPath, lab: LabDep, _principal: CurrentUser) -> dict[str, Any]:
+    """The run's lab report, computed when the run was stored: segment FRFs per
+    PRTS (line-resolved and binned to the 11 lab frequencies, with coherence and
+    confidence bounds), the human-likeness score against the Freiburg reference
+    (tilt PRTS), sinusoid, transient, push and sway metrics, and notes."""
+    return _analysis(lab, run_id)
+
+
+@router.get("/runs/{run_id}/frf")
+def get_run_frf(run_id: RunIdPath, lab: LabDep, _principal: CurrentUser) -> dict[str, Any]:
+    """Frequency responses of the run's segments to each PRTS stimulus, and the
+    human-likeness score; ``frf`` is empty for a run without a PRTS."""
+    analysis = _analysis(lab, run_id)
+    return {
+        "run_id": run_id,
+        "frf": analysis.get("frf", []),
+        "human_likeness": analysis.get("human_likeness"),
+        "notes": analysis.get("notes", []),
+    }
+
+
 _TRACE_RESPONSES: dict[int | str, dict[str, Any]] = {
     200: {
         "content": {
