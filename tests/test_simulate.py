@@ -165,3 +165,36 @@ def test_slower_control_rate_and_parquet_round_trip(tmp_path) -> None:  # type: 
     assert back.metadata["outcome"] == "completed"
     assert back.metadata["controller"]["dt"] == 0.002
     assert not list(tmp_path.glob(".*.tmp"))  # the temporary file is gone
+
+
+def test_com_is_reported_relative_to_the_ankle_under_support_translation() -> None:
+    """com_x/com_z are the body COM relative to the (moving) ankle axis: they equal
+    MuJoCo's subtree COM minus the ankle position, row by row, also at the peaks of
+    a 10 cm support translation."""
+    import mujoco
+
+    from declab.body import build_model
+
+    chain = humanoid()
+    model = build_model(chain)
+    trial = simulate(model, DecChain(chain), SupportTranslationSine(0.1, 0.3, fade_in=1.0), 6.0)
+    d = trial.data
+    peak = int(np.argmax(np.abs(d.support_translation.to_numpy())))
+    assert abs(d.support_translation[peak]) > 0.09
+    data = mujoco.MjData(model.model)
+    for row in (peak, len(d) // 3, len(d) - 1):
+        r = d.iloc[row]
+        data.qpos[model.support_qpos] = [r.support_translation, r.support_tilt]
+        data.qpos[model.qpos_adr] = [r[f"{j}_angle"] for j in chain.joint_names]
+        mujoco.mj_forward(model.model, data)
+        com = data.subtree_com[model.body_ids[0]] - data.xpos[model.body_ids[0]]
+        assert r.com_x == pytest.approx(com[0], abs=1e-6), row
+        assert r.com_z == pytest.approx(com[2], abs=1e-6), row
+
+
+def test_correlated_sensor_noise_runs_at_the_control_period() -> None:
+    chain = sip()
+    noise = SensorNoise(vestibular_velocity=deg(0.2), correlation_time=0.05)
+    trial = simulate(chain, DecChain(chain, dt=0.002), None, 2.0, noise=noise, seed=3)
+    assert trial.outcome == "completed"
+    assert trial.metadata["noise"]["correlation_time"] == 0.05

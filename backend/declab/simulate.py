@@ -2,14 +2,26 @@
 
 Per physics step (``dt``):
 
-1. ``mj_step1``: positions and velocities, position/velocity sensors.
+1. MuJoCo's position and velocity stages, with their sensors.
 2. The controller reads the sensors (acceleration-stage sensors, i.e. the
    head accelerometer, hold the previous step's values, as in a MuJoCo control
    callback) and computes each module's active torque at the control rate; the
    passive torque (eq. 3) is the joints' own stiffness and damping in MuJoCo.
-3. The support drive and any push are applied; ``mj_step2`` integrates.
+3. The support drive and any push are applied, the step is recorded, and
+   MuJoCo's actuation, acceleration and integration stages follow.
 
-Everything is preallocated; the recorded table is built once at the end. A
+Two engines run exactly this, with the same functions for the math:
+
+* ``"reference"`` (:func:`_reference_loop`): the readable one, Python around
+  ``mj_step1`` / ``mj_step2`` with the controller between them (interpreted or
+  compiled, as the controller's ``fast`` flag says); the tests' oracle.
+* ``"fast"`` (:mod:`declab.fastloop`): the compiled controller installed as
+  MuJoCo's control callback, which MuJoCo calls at that same point inside
+  ``mj_step``; Python steps in chunks of 1 % of the trial. The default
+  (``"auto"``) when the controller is compiled and the loop is available.
+
+Everything is preallocated (no per-step allocation of arrays); the recorded
+table is built once at the end, by the same function for both engines. A
 fall (a link's space angle beyond ``fall_angle``) or a diverging simulation
 ends the trial early with that outcome recorded - never an exception.
 """
@@ -18,8 +30,9 @@ from __future__ import annotations
 
 import math
 import platform
+import warnings
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Literal
 
 import mujoco
 import numpy as np
@@ -42,16 +55,27 @@ from declab.dec.layout import (
 )
 from declab.dec.params import ESTIMATES
 from declab.errors import ParameterError, check_range
+from declab.fastloop import (
+    FastLoopUnavailableError,
+    LoopSetup,
+    Recording,
+    apply_pushes,
+    run_fast,
+    unavailable_reason,
+)
 from declab.protocols.base import Stimulus, StimulusProfile
 from declab.sensors import SensorNoise, SensorReader
 from declab.trial import Outcome, Trial
 from declab.units import deg
 from declab.version import __version__
 
-__all__ = ["simulate"]
+__all__ = ["ENGINES", "Engine", "simulate"]
 
 Array = NDArray[np.float64]
 Progress = Callable[[float], None]
+Engine = Literal["auto", "fast", "reference"]
+#: The loops :func:`simulate` can run.
+ENGINES: tuple[Engine, ...] = ("auto", "fast", "reference")
 
 
 def simulate(
@@ -65,6 +89,7 @@ def simulate(
     fall_angle: float = deg(45.0),
     progress: Progress | None = None,
     metadata: dict[str, Any] | None = None,
+    engine: Engine = "auto",
 ) -> Trial:
     """Simulate one trial.
 
@@ -82,15 +107,30 @@ def simulate(
         progress: Called with the completed fraction about every 1 %;
             exceptions it raises (e.g. a cancellation) propagate.
         metadata: Extra entries for the trial's metadata (e.g. the spec).
+        engine: ``"fast"``: the compiled loop of :mod:`declab.fastloop` (the
+            controller runs as MuJoCo's control callback; needs a controller
+            with ``fast=True``); ``"reference"``: the readable Python loop
+            below; ``"auto"`` (default): fast when the controller is and the
+            fast loop is available here, else (with a warning if only the
+            loop is missing) the reference. Both give the same table to 1e-9.
 
     Returns:
         The :class:`Trial` (table + metadata, outcome included).
+
+    Raises:
+        ParameterError: A bad argument, or ``engine="fast"`` with a
+            reference-path controller.
+        FastLoopUnavailableError: ``engine="fast"`` where the fast loop cannot run.
     """
     check_range("duration", duration, 0.0, 7200.0, lo_open=True)
     check_range("dt", dt, 1e-5, 0.05)
     check_range("fall_angle", fall_angle, 0.0, math.pi, lo_open=True)
     if not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ParameterError("seed", seed, "an integer >= 0")
+    if engine not in ENGINES:
+        raise ParameterError("engine", engine, "one of " + ", ".join(ENGINES))
+    if engine == "fast" and not controller.fast:
+        raise ParameterError("engine", engine, "a controller with fast=True")
     model = body if isinstance(body, BodyModel) else build_model(body, dt)
     chain = model.chain
     if abs(model.dt - dt) > 1e-12:
@@ -111,72 +151,64 @@ def simulate(
     drive = SupportDrive(support, dt)
     push_force, push_point, push_body = _pushes(profile, chain, model)
     rng = np.random.default_rng(seed)
-    noise_table = noise.sample(rng, (steps + every - 1) // every, n)
+    noise_table = noise.sample(rng, (steps + every - 1) // every, n, dt=controller.dt)
 
     m = model.model
     _install_passive(model, controller)
     d = mujoco.MjData(m)
-    sq, sd = model.support_qpos, model.support_dof
-    d.qpos[sq] = support[0]
+    d.qpos[model.support_qpos] = support[0]
     mujoco.mj_forward(m, d)
     controller.reset()
     reader = SensorReader(model)
-    sens = np.zeros(reader.size)
-    q, qd, tau = np.zeros(n), np.zeros(n), np.zeros(n)
-    qadr, vadr, cadr = model.qpos_adr, model.dof_adr, model.joint_ctrl
-    diag = model.m_diag_adr[sd]
-
-    rec_qpos = np.zeros((steps, m.nq))
-    rec_qvel = np.zeros((steps, m.nv))
-    rec_R = np.zeros((steps, n, NR))
-    rec_tau = np.zeros((steps, n))
-    rec_ft = np.zeros((steps, 3))
-    status, last = STATUS_OK, steps
-    report = max(1, steps // 100)
-    R = controller.arrays.R
-
-    for k in range(steps):
-        mujoco.mj_step1(m, d)
-        if k % every == 0:
-            reader.read(d.sensordata, sens)
-            kc = k // every
-            controller.step(kc, sens, noise_table[kc], set_point[k], set_rate[k])
-        np.take(d.qpos, qadr, out=q)
-        np.take(d.qvel, vadr, out=qd)
-        status = controller.finish(q, qd, float(d.qpos[sq[1]]), fall_angle, tau)
-        d.ctrl[cadr] = tau
-        d.ctrl[model.support_ctrl] = drive.force(k, d.qpos[sq], d.qvel[sd], d.M[diag])
-        if push_body.size:
-            _apply_pushes(d, k, push_force, push_point, push_body)
-        rec_qpos[k] = d.qpos
-        rec_qvel[k] = d.qvel
-        rec_R[k] = R
-        rec_tau[k] = tau
-        mujoco.mj_step2(m, d)
-        rec_ft[k] = d.sensordata[reader.ankle_ft]
-        if status != STATUS_OK or d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
-            last = k + 1
-            break
-        if progress is not None and (k + 1) % report == 0:
-            progress((k + 1) / steps)
+    names = _column_names(chain, profile, push_body.size > 0)
+    setup = LoopSetup(
+        model=model,
+        data=d,
+        controller=controller,
+        steps=steps,
+        every=every,
+        fall_angle=fall_angle,
+        sensor_index=reader.index,
+        ft_index=reader.ankle_ft,
+        noise=noise_table,
+        set_point=set_point,
+        set_rate=set_rate,
+        drive=drive,
+        push_force=push_force,
+        push_height=push_point,
+        push_body=push_body,
+        rec=_recording(model, names, steps),
+    )
+    used = _choose_engine(engine, model, controller)
+    status, last = STATUS_OK, 0
+    if used == "fast":
+        try:
+            status, last = run_fast(setup, progress)
+        except FastLoopUnavailableError as exc:  # raised before any step was taken
+            if engine == "fast":
+                raise
+            _warn_fallback(str(exc))
+            used = "reference"
+    if used == "reference":
+        status, last = _reference_loop(setup, progress)
 
     outcome: Outcome = "completed"
     fall_time: float | None = None
     if last < steps:
         outcome = "fell" if status == STATUS_FELL else "unstable"
-        fall_time = float(time[last - 1])
+        fall_time = float(time[last - 1]) if last > 0 else 0.0
     elif progress is not None:
         progress(1.0)
 
+    # A trial ended early keeps a compact copy of its recorded part only.
+    block = setup.rec.table if last == steps else setup.rec.table[:, :last].copy()
     data = _table(
         model,
         profile,
+        names,
+        block,
         time[:last],
-        rec_qpos[:last],
-        rec_qvel[:last],
-        rec_R[:last],
-        rec_tau[:last],
-        rec_ft[:last],
+        setup.rec.ft[:last],
         set_point[:last],
         push_force[:last],
         push_point,
@@ -195,12 +227,113 @@ def simulate(
         "dt": float(dt),
         "seed": int(seed),
         "fall_angle": float(fall_angle),
+        "engine": used,
         "outcome": outcome,
         "fall_time": fall_time,
         "steps": int(last),
     }
     meta.update(metadata or {})
     return Trial(data=data, metadata=meta)
+
+
+def _choose_engine(engine: Engine, model: BodyModel, controller: DecChain) -> str:
+    """The engine that runs: ``engine``, or for ``auto`` the fast one when it can."""
+    if engine == "reference" or (engine == "auto" and not controller.fast):
+        return "reference"
+    reason = unavailable_reason(model)
+    if reason is None:
+        return "fast"
+    if engine == "fast":
+        raise FastLoopUnavailableError(reason)
+    _warn_fallback(reason)
+    return "reference"
+
+
+def _warn_fallback(reason: str) -> None:
+    warnings.warn(
+        f"declab: the fast simulation loop is unavailable ({reason}); "
+        "running the Python reference loop",
+        RuntimeWarning,
+        stacklevel=4,
+    )
+
+
+def _reference_loop(s: LoopSetup, progress: Progress | None) -> tuple[int, int]:
+    """The readable closed loop: Python around ``mj_step1``/``mj_step2``.
+
+    Per physics step ``k``: ``mj_step1`` (positions, velocities and their
+    sensors), the controller at its rate and the active torque every step,
+    the support drive and any pushes, the record, ``mj_step2`` (actuation,
+    accelerations, acceleration-stage sensors such as the ankle force/torque,
+    integration). Views of mjData's arrays are taken once and gathers write
+    into preallocated arrays; what is left per step is numpy's row views and
+    the support drive's two-element arithmetic.
+
+    Returns:
+        ``(status, last)``: the controller's status code of the last step and
+        the number of recorded steps. A trial ends early after a fall or an
+        unstable step, and when MuJoCo finds the physics diverged (it then
+        resets the data): after a bad acceleration with that step; after bad
+        positions or velocities, found at the start of step ``k``, without
+        steps ``k`` and ``k - 1`` (as :func:`~declab.fastloop.run_fast`, whose
+        callback cannot read step ``k - 1``'s force/torque any more).
+    """
+    model, m, d, controller = s.model, s.model.model, s.data, s.controller
+    n, steps, every = controller.n, s.steps, s.every
+    # Views of mjData's arrays, taken once (the binding makes a new one per access).
+    qpos, qvel, ctrl, M = d.qpos, d.qvel, d.ctrl, d.M
+    sensordata, xfrc, xpos, xmat, xipos = d.sensordata, d.xfrc_applied, d.xpos, d.xmat, d.xipos
+    bad_pos, bad_vel, bad_acc = (
+        d.warning[w]
+        for w in (
+            mujoco.mjtWarning.mjWARN_BADQPOS,
+            mujoco.mjtWarning.mjWARN_BADQVEL,
+            mujoco.mjtWarning.mjWARN_BADQACC,
+        )
+    )
+    sq, sd, cadr = model.support_qpos, model.support_dof, model.joint_ctrl
+    qadr, vadr, sctrl = model.qpos_adr, model.dof_adr, model.support_ctrl
+    diag = model.m_diag_adr[sd]
+    sens = np.zeros(s.sensor_index.size)
+    q, qd, tau = np.zeros(n), np.zeros(n), np.zeros(n)
+    support_q, support_v, support_m = np.zeros(2), np.zeros(2), np.zeros(2)
+    R = controller.arrays.R
+    rec, table = s.rec, s.rec.table
+    pushes = s.push_body.size > 0
+    status, last = STATUS_OK, steps
+    report = max(1, steps // 100)
+
+    for k in range(steps):
+        mujoco.mj_step1(m, d)
+        if bad_pos.number or bad_vel.number:
+            last = max(k - 1, 0)
+            break
+        if k % every == 0:
+            np.take(sensordata, s.sensor_index, out=sens)
+            kc = k // every
+            controller.step(kc, sens, s.noise[kc], s.set_point[k], s.set_rate[k])
+        np.take(qpos, qadr, out=q)
+        np.take(qvel, vadr, out=qd)
+        status = controller.finish(q, qd, float(qpos[sq[1]]), s.fall_angle, tau)
+        ctrl[cadr] = tau
+        np.take(qpos, sq, out=support_q)
+        np.take(qvel, sd, out=support_v)
+        np.take(M, diag, out=support_m)
+        ctrl[sctrl] = s.drive.force(k, support_q, support_v, support_m)
+        if pushes:
+            apply_pushes(s.push_force[k], s.push_height, s.push_body, xfrc, xpos, xmat, xipos)
+        table[rec.qpos_rows, k] = qpos  # straight into the table's columns
+        table[rec.qvel_rows, k] = qd
+        table[rec.tau_rows, k] = tau
+        table[rec.out_rows, k] = R
+        mujoco.mj_step2(m, d)
+        np.take(sensordata, s.ft_index, out=rec.ft[k])
+        if status != STATUS_OK or bad_acc.number:
+            last = k + 1
+            break
+        if progress is not None and (k + 1) % report == 0:
+            progress((k + 1) / steps)
+    return status, last
 
 
 # ---------------------------------------------------------------- helpers
@@ -225,8 +358,9 @@ def _set_points(profile: StimulusProfile, chain: Chain, dt: float) -> tuple[Arra
     sp = np.zeros((t, chain.n))
     for joint, values in profile.set_points.items():
         sp[:, chain.joint_index(joint)] += values
-    rate = np.asarray(np.gradient(sp, dt, axis=0), dtype=np.float64) if t > 1 else sp * 0.0
-    return sp, rate
+    if t < 2 or not profile.set_points:  # no voluntary movement: all zeros
+        return sp, np.zeros_like(sp)
+    return sp, np.asarray(np.gradient(sp, dt, axis=0), dtype=np.float64)
 
 
 def _pushes(
@@ -246,77 +380,112 @@ def _pushes(
     return force, height, ids
 
 
-def _apply_pushes(
-    d: mujoco.MjData, k: int, force: Array, height: Array, bodies: NDArray[np.int64]
-) -> None:
-    """Horizontal forces at points along links, as COM wrenches in ``xfrc_applied``."""
-    d.xfrc_applied[bodies] = 0.0
-    for i, b in enumerate(bodies):
-        f = force[k, i]
-        if f == 0.0:
-            continue
-        # Point on the link: its joint (body origin) + height along its z axis.
-        point = d.xpos[b] + height[i] * d.xmat[b].reshape(3, 3)[:, 2]
-        r = point - d.xipos[b]
-        d.xfrc_applied[b, 0] += f
-        d.xfrc_applied[b, 4] += r[2] * f  # torque about y: r_z F_x - r_x F_z
-
-
 def _table(
     model: BodyModel,
     profile: StimulusProfile,
+    names: list[str],
+    block: Array,
     time: Array,
-    qpos: Array,
-    qvel: Array,
-    R: Array,
-    tau: Array,
     ft: Array,
     set_point: Array,
     push_force: Array,
     push_height: Array,
     push_body: NDArray[np.int64],
 ) -> pd.DataFrame:
-    """The trial's table, built once (column names are a public interface)."""
+    """The trial's table, built once (column names are a public interface).
+
+    ``block`` (columns, T) holds the columns ``names`` in order; the loop has
+    recorded the support pose, joint angles, velocities, torques, torque
+    parts and estimates into it (:func:`_recording`); this fills the rest and
+    hands the block to pandas as the DataFrame's single block, uncopied.
+    """
     chain = model.chain
+    n = chain.n
     t = time.size
-    sq = model.support_qpos
-    tilt, trans = qpos[:, sq[1]], qpos[:, sq[0]]
-    q = qpos[:, model.qpos_adr]
-    qd = qvel[:, model.dof_adr]
-    angles = tilt[:, None] + np.cumsum(q, axis=1)
+    col = dict(zip(names, block, strict=True))  # name -> its row of the block
+    tilt, trans = col["support_tilt"], col["support_translation"]
+    col["time"][:] = time
+    col["support_tilt_command"][:] = profile.support_tilt[:t]
+    col["support_translation_command"][:] = profile.support_translation[:t]
+    q = [col[f"{joint}_angle"] for joint in chain.joint_names]
+    # Link angles in space: the support tilt plus the running sum of the
+    # joint angles below (the same additions, in the same order, as
+    # ``tilt + cumsum(q)``); a (T, N) view of consecutive rows.
+    first = names.index(f"{chain.links[0].name}_angle_space")
+    angles = block[first : first + n].T
+    running = np.zeros(t)
+    for j in range(n):
+        np.add(running, q[j], out=running)
+        np.add(tilt, running, out=angles[:, j])
     kin = chain_kinematics(chain, trans, angles)
-    cols: dict[str, Array] = {
-        "time": time,
-        "support_tilt": tilt,
-        "support_translation": trans,
-        "support_tilt_command": profile.support_tilt[:t],
-        "support_translation_command": profile.support_translation[:t],
-    }
-    for j, link in enumerate(chain.links):
-        cols[f"{link.name}_angle_space"] = angles[:, j]
-    for j, joint in enumerate(chain.joint_names):
-        cols[f"{joint}_angle"] = q[:, j]
-        cols[f"{joint}_velocity"] = qd[:, j]
-        cols[f"{joint}_torque"] = tau[:, j]
-        for p, part in enumerate(TORQUE_PARTS):
-            cols[f"{joint}_torque_{part}"] = R[:, j, p]
-    com_x = kin.body_com_x - trans
-    cols["com_x"], cols["com_z"] = com_x, kin.body_com_z
-    cols["com_angle"] = np.arctan2(com_x, kin.body_com_z)
-    cols["cop_x"] = _cop(ft, q[:, 0], chain.ankle_height)
-    # Estimates beside their true values.
+    com_x, com_z = col["com_x"], col["com_z"]
+    com_x[:] = kin.body_com_x  # relative to the ankle axis already (eq. 9)
+    com_z[:] = kin.body_com_z
+    np.arctan2(com_x, com_z, out=col["com_angle"])
+    col["cop_x"][:] = _cop(ft, q[0], chain.ankle_height)
+    # True values beside the estimates.
     truth = _true_disturbances(model, time, tilt, angles, kin, push_force, push_height, push_body)
-    est_cols = (R_EST_TILT, R_EST_GRAVITY, R_EST_ACCEL, R_EST_CONTACT)
     for j, joint in enumerate(chain.joint_names):
-        for e, name in enumerate(ESTIMATES):
-            cols[f"{joint}_est_{name}"] = R[:, j, est_cols[e]]
-            cols[f"{joint}_true_{name}"] = truth[name][:, j]
-    for j, joint in enumerate(chain.joint_names):
+        for name in ESTIMATES:
+            col[f"{joint}_true_{name}"][:] = truth[name][:, j]
         if joint in profile.set_points:
-            cols[f"{joint}_set_point"] = set_point[:, j]
+            col[f"{joint}_set_point"][:] = set_point[:, j]
     if push_force.shape[1]:
-        cols["push_force"] = push_force.sum(axis=1)
-    return pd.DataFrame(cols)
+        np.sum(push_force, axis=1, out=col["push_force"])
+    return pd.DataFrame(block.T, columns=names, copy=False)
+
+
+def _recording(model: BodyModel, names: list[str], steps: int) -> Recording:
+    """The record of a trial of ``steps`` steps: the table's block, (columns,
+    steps), and the rows the loop writes each step (see :class:`Recording`)."""
+    chain, m = model.chain, model.model
+    row = {name: i for i, name in enumerate(names)}
+    if sorted([*model.support_qpos, *model.qpos_adr]) != list(range(m.nq)):
+        raise RuntimeError("a qpos entry without a table column")
+    qpos_rows = np.empty(m.nq, dtype=np.int64)
+    qpos_rows[model.support_qpos] = [row["support_translation"], row["support_tilt"]]
+    joints = chain.joint_names
+    qpos_rows[model.qpos_adr] = [row[f"{j}_angle"] for j in joints]
+    est_cols = (R_EST_TILT, R_EST_GRAVITY, R_EST_ACCEL, R_EST_CONTACT)
+    out_rows = np.empty((chain.n, NR), dtype=np.int64)
+    for j, joint in enumerate(joints):
+        for p, part in enumerate(TORQUE_PARTS):
+            out_rows[j, p] = row[f"{joint}_torque_{part}"]
+        for e, name in enumerate(ESTIMATES):
+            out_rows[j, est_cols[e]] = row[f"{joint}_est_{name}"]
+    if sorted(est_cols + tuple(range(len(TORQUE_PARTS)))) != list(range(NR)):
+        raise RuntimeError("the controller's outputs do not map onto the table's columns")
+    return Recording(
+        table=np.empty((len(names), steps)),
+        qpos_rows=qpos_rows,
+        qvel_rows=np.array([row[f"{j}_velocity"] for j in joints], dtype=np.int64),
+        tau_rows=np.array([row[f"{j}_torque"] for j in joints], dtype=np.int64),
+        out_rows=out_rows,
+        ft=np.zeros((steps, 3)),
+    )
+
+
+def _column_names(chain: Chain, profile: StimulusProfile, pushes: bool) -> list[str]:
+    """The table's columns, in their public order (see the README)."""
+    names = [
+        "time",
+        "support_tilt",
+        "support_translation",
+        "support_tilt_command",
+        "support_translation_command",
+    ]
+    names += [f"{link.name}_angle_space" for link in chain.links]
+    for joint in chain.joint_names:
+        names += [f"{joint}_angle", f"{joint}_velocity", f"{joint}_torque"]
+        names += [f"{joint}_torque_{part}" for part in TORQUE_PARTS]
+    names += ["com_x", "com_z", "com_angle", "cop_x"]
+    for joint in chain.joint_names:
+        for name in ESTIMATES:
+            names += [f"{joint}_est_{name}", f"{joint}_true_{name}"]
+    names += [f"{j}_set_point" for j in chain.joint_names if j in profile.set_points]
+    if pushes:
+        names.append("push_force")
+    return names
 
 
 def _cop(ft: Array, ankle: Array, ankle_height: float) -> Array:

@@ -21,6 +21,10 @@ Sensors (``sensordata`` layout in :class:`BodyModel`): head orientation
 specific force, head frame), joint positions and velocities, actuator forces,
 and the ankle force/torque (for the COP). This module is the only place that
 knows MuJoCo's layout; the controller never imports mujoco.
+
+``mjData.userdata`` reserves :data:`USERDATA_SIZE` slots for the fast closed
+loop (:mod:`declab.fastloop`): a magic word and the address of the trial's
+context block.
 """
 
 from __future__ import annotations
@@ -34,13 +38,16 @@ from numpy.typing import NDArray
 from declab.body.anthropometry import Chain
 from declab.units import GRAVITY
 
-__all__ = ["BodyModel", "SupportDrive", "build_model"]
+__all__ = ["USERDATA_SIZE", "BodyModel", "SupportDrive", "build_model"]
 
 #: Armature of the support joints (kg for the slide, kg m^2 for the tilt): four
 #: orders of magnitude above the body, so the body's reaction barely moves it.
 SUPPORT_ARMATURE = 1.0e6
 #: Bandwidth of the support's tracking loop, rad/s (well inside 2/dt).
 SUPPORT_BANDWIDTH = 2 * np.pi * 40.0
+#: ``mjData.userdata`` slots reserved for :mod:`declab.fastloop` (magic word,
+#: context-block address).
+USERDATA_SIZE = 2
 
 
 @dataclass
@@ -87,6 +94,7 @@ def build_model(chain: Chain, dt: float = 0.001) -> BodyModel:
     spec.option.gravity = [0.0, 0.0, -GRAVITY]
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    spec.nuserdata = USERDATA_SIZE
 
     hinge, slide = mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE
     capsule, box = mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_BOX

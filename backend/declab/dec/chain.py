@@ -50,12 +50,23 @@ _FAST: tuple[Callable[..., Any], Callable[..., Any]] | None = None
 
 
 def _fast_functions() -> tuple[Callable[..., Any], Callable[..., Any]]:
-    """numba-compiled chain_step and finish_step (compiled once, cached on disk)."""
+    """numba-compiled chain_step and finish_step (compiled once, cached on disk).
+
+    ``error_model="numpy"``: division follows IEEE/numpy semantics (``x / 0``
+    is inf or nan, which ``finish_step`` reports as unstable), exactly as the
+    interpreted reference path computes on numpy float64 scalars, and as
+    :mod:`declab.fastloop` compiles them for MuJoCo's control callback (where
+    an exception could not propagate); numba's default ("python") would raise
+    ZeroDivisionError and tests every divisor (about half the step's cost).
+    Numba's disk cache keys neither on compile options nor on the files a
+    function calls into: do not also cache these functions elsewhere.
+    """
     global _FAST
     if _FAST is None:
         from numba import njit
 
-        _FAST = (njit(cache=True)(chain_step), njit(cache=True)(finish_step))
+        fast = njit(cache=True, error_model="numpy")
+        _FAST = (fast(chain_step), fast(finish_step))
     return _FAST
 
 

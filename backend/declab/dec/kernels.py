@@ -29,6 +29,7 @@ __all__ = [
     "inertia_above",
     "inertial_torque",
     "jitable",
+    "jitable_inline",
     "lowpass",
     "lowpass_coefficient",
     "passive_torque",
@@ -50,6 +51,19 @@ def jitable(func: F) -> F:
     """Mark ``func`` as usable both interpreted and inside numba-compiled code."""
     if HAVE_NUMBA:
         return _register_jitable(func)
+    return func
+
+
+def jitable_inline(func: F) -> F:
+    """As :func:`jitable`, and inlined into its compiled callers (numba IR inlining).
+
+    For the per-module step functions: passed as arguments, each array costs
+    about nine machine words and reference counting per call, so a call cost
+    as much as the module's math; inlined, the compiled chain step takes about
+    half the time. Interpreted, nothing changes.
+    """
+    if HAVE_NUMBA:
+        return _register_jitable(inline="always")(func)
     return func
 
 

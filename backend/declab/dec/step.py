@@ -24,6 +24,7 @@ from declab.dec.kernels import (
     inertia_above,
     inertial_torque,
     jitable,
+    jitable_inline,
     lowpass,
     passive_torque,
     self_acceleration,
@@ -116,11 +117,20 @@ E_TILT, E_GRAVITY, E_ACCEL, E_CONTACT = 0, 1, 2, 3
 
 @jitable
 def _delayed(B: Array, j: int, ch: int, wpos: int, steps: float) -> float:
-    """Channel ``ch`` of module ``j`` as written ``steps`` control steps ago."""
-    return B[j, ch, (wpos - int(steps)) % B.shape[2]]
+    """Channel ``ch`` of module ``j`` as written ``steps`` control steps ago.
+
+    ``0 <= steps < B.shape[2]`` (the buffer is one longer than the longest
+    delay), so one conditional wrap is the ring index ``(wpos - steps) mod
+    length``, without an integer division (the compiled step's costliest
+    instruction, seven times per module).
+    """
+    i = wpos - int(steps)
+    if i < 0:
+        i += B.shape[2]
+    return B[j, ch, i]
 
 
-@jitable
+@jitable_inline
 def module_down(
     j: int,
     k: int,
@@ -190,7 +200,7 @@ def module_down(
     return alpha_down, omega_down, m_up, cx, cz, cdx, cdz, jc, asx, asz
 
 
-@jitable
+@jitable_inline
 def module_up(
     j: int,
     k: int,
@@ -322,7 +332,7 @@ def module_up(
     return q_sum, qd_sum
 
 
-@jitable
+@jitable_inline
 def read_sensors(
     g: float, sens: Array, noise: Array, W: Array
 ) -> tuple[float, float, float, float]:
@@ -345,7 +355,7 @@ def read_sensors(
     return theta_h, omega_h, ax_v, az_v
 
 
-@jitable
+@jitable_inline
 def chain_step(
     k: int,
     dt: float,
@@ -402,7 +412,7 @@ def chain_step(
         )
 
 
-@jitable
+@jitable_inline
 def finish_step(
     P: Array, R: Array, q: Array, qd: Array, support_tilt: float, fall_angle: float, tau: Array
 ) -> int:

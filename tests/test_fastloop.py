@@ -1,0 +1,268 @@
+"""The fast closed loop (the controller as MuJoCo's control callback) against the
+readable reference loop, and the callback's safety: struct offsets, foreign
+models, threads, fallbacks and clean-up."""
+
+from __future__ import annotations
+
+import threading
+
+import mujoco
+import numpy as np
+import pytest
+from numba import cfunc, types
+
+from declab import fastloop
+from declab.body import build_model, humanoid, n_link
+from declab.body.model import SupportDrive
+from declab.dec.chain import DecChain
+from declab.dec.layout import STATUS_OK
+from declab.errors import ParameterError
+from declab.fastloop import FastLoopUnavailableError, LoopSetup, run_fast, support_force
+from declab.protocols import Push, SupportTiltSine, SupportTranslationSine
+from declab.protocols.base import StimulusProfile
+from declab.sensors import SensorNoise, SensorReader
+from declab.simulate import _column_names, _install_passive, _recording, _reference_loop, simulate
+from declab.units import deg
+
+ALL_ESTIMATES = {"contact": {"enabled": True, "gain": 0.3}}
+NOISE = SensorNoise(
+    vestibular_angle=deg(0.05),
+    vestibular_velocity=deg(0.1),
+    vestibular_acceleration=0.02,
+    joint_angle=deg(0.01),
+    joint_torque=0.5,
+)
+
+
+def _assert_same_table(a, b, atol: float = 1e-9) -> None:  # type: ignore[no-untyped-def]
+    assert list(a.data.columns) == list(b.data.columns)
+    assert len(a.data) == len(b.data)
+    for col in a.data.columns:
+        np.testing.assert_allclose(a.data[col], b.data[col], rtol=0, atol=atol, err_msg=col)
+
+
+@pytest.mark.parametrize(
+    ("stimulus", "duration"),
+    [
+        (SupportTiltSine(deg(4), 0.2) + SupportTranslationSine(0.02, 0.3), 20.0),
+        (Push(150.0, 0.25, 2.0, "hat", 0.4) + Push(-90.0, 0.2, 6.0, "thigh", 0.2), 10.0),
+    ],
+    ids=["long_tilt", "push"],
+)
+def test_fast_loop_agrees_with_the_reference_path(stimulus, duration) -> None:  # type: ignore[no-untyped-def]
+    """Compiled controller in MuJoCo's callback vs the interpreted controller in
+    the Python loop: every recorded column to 1e-9, all four estimates on."""
+    chain = humanoid()
+    mods = {j: ALL_ESTIMATES for j in chain.joint_names}
+    fast = simulate(chain, DecChain(chain, mods), stimulus, duration, noise=NOISE, seed=3)
+    ref = simulate(
+        chain,
+        DecChain(chain, mods, fast=False),
+        stimulus,
+        duration,
+        noise=NOISE,
+        seed=3,
+        engine="reference",
+    )
+    assert fast.metadata["engine"] == "fast" and ref.metadata["engine"] == "reference"
+    assert fast.outcome == ref.outcome == "completed"
+    _assert_same_table(fast, ref)
+    assert fast.data.notna().all().all()  # nothing left unrecorded (the last COP row included)
+
+
+def test_a_fall_ends_both_loops_at_the_same_step() -> None:
+    chain = n_link(6)
+    stim = Push(900.0, 0.3, 0.5, "head", 0.1)
+    fast = simulate(chain, DecChain(chain), stim, 3.0)
+    ref = simulate(chain, DecChain(chain), stim, 3.0, engine="reference")
+    assert fast.outcome == ref.outcome == "fell"
+    assert fast.fall_time == ref.fall_time
+    assert fast.metadata["steps"] == ref.metadata["steps"] < 3000
+    _assert_same_table(fast, ref)
+
+
+def test_slower_control_rate_and_progress_reports_agree() -> None:
+    chain = n_link(2)
+    seen: dict[str, list[float]] = {"fast": [], "reference": []}
+    trials = {}
+    for engine in ("fast", "reference"):
+        trials[engine] = simulate(
+            chain,
+            DecChain(chain, dt=0.003),
+            SupportTiltSine(deg(2), 0.5),
+            1.0,
+            noise=NOISE,
+            seed=1,
+            progress=seen[engine].append,
+            engine=engine,  # type: ignore[arg-type]
+        )
+    _assert_same_table(trials["fast"], trials["reference"])
+    assert seen["fast"] == seen["reference"]
+    assert seen["fast"][-1] == 1.0 and len(seen["fast"]) >= 100
+
+
+def _setup(chain, steps: int, push_force: np.ndarray) -> LoopSetup:  # type: ignore[no-untyped-def]
+    """A loop set-up by hand (one push on the top link), as simulate() makes it."""
+    model = build_model(chain)
+    controller = DecChain(chain)
+    _install_passive(model, controller)
+    d = mujoco.MjData(model.model)
+    mujoco.mj_forward(model.model, d)
+    reader = SensorReader(model)
+    n = chain.n
+    return LoopSetup(
+        model=model,
+        data=d,
+        controller=controller,
+        steps=steps,
+        every=1,
+        fall_angle=deg(45),
+        sensor_index=reader.index,
+        ft_index=reader.ankle_ft,
+        noise=np.zeros((steps, controller.noise_size)),
+        set_point=np.zeros((steps, n)),
+        set_rate=np.zeros((steps, n)),
+        drive=SupportDrive(np.zeros((steps, 2)), model.dt),
+        push_force=push_force,
+        push_height=np.array([0.1]),
+        push_body=model.body_ids[-1:].copy(),
+        rec=_recording(
+            model, _column_names(chain, StimulusProfile.zeros(np.zeros(1)), True), steps
+        ),
+    )
+
+
+def test_a_diverging_physics_ends_both_loops_alike(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """A non-finite force makes MuJoCo reset the data mid-chunk; the fast loop
+    must end where the reference loop ends, with the same last row."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs the warning to ./MUJOCO_LOG.TXT
+    chain = humanoid()
+    force = np.zeros((400, 1))
+    force[237, 0] = np.nan
+    ends = []
+    records = []
+    for loop in (run_fast, _reference_loop):
+        s = _setup(chain, 400, force)
+        ends.append(loop(s, None))
+        records.append((s.rec.table[s.rec.qpos_rows], s.rec.table[s.rec.out_rows], s.rec.ft))
+        assert s.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number == 1
+    assert ends[0] == ends[1] == (STATUS_OK, 238)
+    np.testing.assert_array_equal(records[0][0][:, :238], records[1][0][:, :238])
+    np.testing.assert_array_equal(records[0][1][:, :, :238], records[1][1][:, :, :238])
+    np.testing.assert_array_equal(records[0][2][:238], records[1][2][:238])
+
+
+def test_struct_offsets_are_found_once_and_checked_per_trial() -> None:
+    lay = fastloop.layout()
+    assert set(lay.data) == set(fastloop.DATA_FIELDS)
+    assert len(set(lay.data.values())) == len(lay.data)  # distinct fields
+    model = build_model(n_link(4))
+    d = mujoco.MjData(model.model)
+    assert fastloop._check_trial_structs(model.model, d, lay) is None
+    assert fastloop.unavailable_reason(model) is None
+    # A wrong offset is caught on the trial's own data.
+    moved = fastloop.StructLayout({**lay.data, "userdata": lay.data["sensordata"]}, lay.nuserdata)
+    assert "userdata" in str(fastloop._check_trial_structs(model.model, d, moved))
+
+
+def test_the_callback_leaves_other_models_and_idle_data_alone() -> None:
+    """While installed (as during a trial in another thread), the callback must
+    not touch a model without the userdata slots, nor declab data whose
+    userdata holds no context block."""
+    foreign = fastloop._probe_model(3, 0)
+    idle_model = build_model(humanoid())
+
+    def run(m: mujoco.MjModel) -> np.ndarray:
+        d = mujoco.MjData(m)
+        d.ctrl[:] = 0.3
+        mujoco.mj_step(m, d, 50)
+        return np.concatenate([d.qpos, d.qvel, d.ctrl])
+
+    expected = [run(foreign), run(idle_model.model)]
+    with fastloop._installed():
+        assert mujoco.get_mjcb_control() is not None
+        got = [run(foreign), run(idle_model.model)]
+    assert mujoco.get_mjcb_control() is None
+    for a, b in zip(expected, got, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_concurrent_trials_from_threads_are_safe() -> None:
+    chain = humanoid()
+    stims = [SupportTiltSine(deg(a), 0.3) for a in (1.0, 2.0, 3.0)]
+    alone = [simulate(chain, DecChain(chain), s, 2.0, noise=NOISE, seed=2) for s in stims]
+    out: list = [None] * 3
+
+    def work(i: int) -> None:
+        out[i] = simulate(chain, DecChain(chain), stims[i], 2.0, noise=NOISE, seed=2)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for a, b in zip(alone, out, strict=True):
+        assert b.metadata["engine"] == "fast"
+        assert a.data.equals(b.data)
+    assert mujoco.get_mjcb_control() is None
+
+
+def test_a_failing_progress_callback_uninstalls_and_clears() -> None:
+    chain = n_link(2)
+
+    def cancel(fraction: float) -> None:
+        if fraction > 0.2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        simulate(chain, DecChain(chain), None, 2.0, progress=cancel)
+    assert mujoco.get_mjcb_control() is None
+
+
+def test_engine_choice_and_fallback() -> None:
+    chain = n_link(2)
+    with pytest.raises(ParameterError, match="engine"):
+        simulate(chain, DecChain(chain), None, 0.1, engine="turbo")  # type: ignore[arg-type]
+    with pytest.raises(ParameterError, match="fast=True"):
+        simulate(chain, DecChain(chain, fast=False), None, 0.1, engine="fast")
+    assert simulate(chain, DecChain(chain), None, 0.1).metadata["engine"] == "fast"
+    slow = simulate(chain, DecChain(chain, fast=False), None, 0.1)
+    assert slow.metadata["engine"] == "reference"
+
+    @cfunc(types.void(types.voidptr, types.voidptr))
+    def someone_elses(m, d):  # type: ignore[no-untyped-def]
+        pass
+
+    mujoco.set_mjcb_control(someone_elses.ctypes)
+    try:
+        with pytest.warns(RuntimeWarning, match="another MuJoCo control callback"):
+            trial = simulate(chain, DecChain(chain), None, 0.1)
+        assert trial.metadata["engine"] == "reference"
+        with pytest.raises(FastLoopUnavailableError, match="another"):
+            simulate(chain, DecChain(chain), None, 0.1, engine="fast")
+        assert mujoco.get_mjcb_control() is not None  # left as it was
+    finally:
+        mujoco.set_mjcb_control(None)
+
+
+def test_support_force_is_the_support_drive_force() -> None:
+    rng = np.random.default_rng(5)
+    profile = np.cumsum(rng.standard_normal((50, 2)) * 1e-4, axis=0)
+    drive = SupportDrive(profile, 0.001)
+    for k in (0, 17, 49):
+        q, v, mass = rng.standard_normal(2), rng.standard_normal(2), 1e6 + rng.random(2)
+        expected = drive.force(k, q, v, mass)
+        got = [
+            support_force(
+                drive.acceleration[k, i],
+                drive.position[k, i],
+                drive.velocity[k, i],
+                drive.kp,
+                drive.kd,
+                q[i],
+                v[i],
+                mass[i],
+            )
+            for i in range(2)
+        ]
+        assert got == list(expected)
