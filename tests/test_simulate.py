@@ -198,3 +198,20 @@ def test_correlated_sensor_noise_runs_at_the_control_period() -> None:
     trial = simulate(chain, DecChain(chain, dt=0.002), None, 2.0, noise=noise, seed=3)
     assert trial.outcome == "completed"
     assert trial.metadata["noise"]["correlation_time"] == 0.05
+
+
+@pytest.mark.parametrize("engine", ["fast", "reference"])
+def test_live_snapshots_follow_the_trial_without_changing_it(engine: str) -> None:
+    chain = humanoid()
+    stim = SupportTiltSine(deg(2), 0.5)
+    poses: list[dict[str, float]] = []
+    ctl = DecChain(chain, fast=engine == "fast")
+    watched = simulate(chain, ctl, stim, 2.0, engine=engine, live=poses.append)  # type: ignore[arg-type]
+    plain = simulate(chain, DecChain(chain, fast=engine == "fast"), stim, 2.0, engine=engine)  # type: ignore[arg-type]
+    assert watched.data.equals(plain.data)
+    assert len(poses) >= 99
+    d = watched.data.set_index("time")
+    for pose in poses[::20]:
+        row = d.iloc[(np.abs(d.index - pose["time"])).argmin()]
+        assert pose["support_tilt"] == pytest.approx(row.support_tilt, abs=1e-3)
+        assert set(pose) >= {"support_translation", "ankle_angle", "knee_angle", "hip_angle"}

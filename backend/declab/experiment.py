@@ -208,6 +208,7 @@ def run_experiment(
     spec: ExperimentSpec,
     progress: Callable[[float], None] | None = None,
     fast: bool | None = None,
+    live: Callable[[dict[str, float]], None] | None = None,
 ) -> Trial:
     """Run the trial a spec describes.
 
@@ -216,6 +217,8 @@ def run_experiment(
         progress: Called with the completed fraction (0..1) about every 1 %;
             an exception it raises (a cancellation) propagates.
         fast: Force the compiled (True) or reference (False) controller path.
+        live: Receives a pose snapshot at each progress report (a viewer's
+            live mode; see :func:`declab.simulate.simulate`).
 
     Returns:
         The trial; its metadata carries the spec, name and tags.
@@ -234,6 +237,7 @@ def run_experiment(
         noise=build_noise(spec.noise),
         fall_angle=deg(spec.fall_angle_deg),
         progress=progress,
+        live=live,
         metadata={
             "name": spec.name,
             "tags": list(spec.tags),

@@ -74,6 +74,8 @@ __all__ = ["ENGINES", "Engine", "simulate"]
 Array = NDArray[np.float64]
 Progress = Callable[[float], None]
 Engine = Literal["auto", "fast", "reference"]
+#: A live view of a running trial: receives a pose snapshot (see :func:`simulate`).
+Live = Callable[[dict[str, float]], None]
 #: The loops :func:`simulate` can run.
 ENGINES: tuple[Engine, ...] = ("auto", "fast", "reference")
 
@@ -90,6 +92,7 @@ def simulate(
     progress: Progress | None = None,
     metadata: dict[str, Any] | None = None,
     engine: Engine = "auto",
+    live: Live | None = None,
 ) -> Trial:
     """Simulate one trial.
 
@@ -107,6 +110,10 @@ def simulate(
         progress: Called with the completed fraction about every 1 %;
             exceptions it raises (e.g. a cancellation) propagate.
         metadata: Extra entries for the trial's metadata (e.g. the spec).
+        live: Called with a snapshot of the body's pose at each progress
+            report (``{"time": s, "support_tilt": rad, "support_translation": m,
+            "<joint>_angle": rad, ...}``), so a viewer can watch a running
+            trial; it reads the state between steps and changes nothing.
         engine: ``"fast"``: the compiled loop of :mod:`declab.fastloop` (the
             controller runs as MuJoCo's control callback; needs a controller
             with ``fast=True``); ``"reference"``: the readable Python loop
@@ -180,6 +187,8 @@ def simulate(
         rec=_recording(model, names, steps),
     )
     used = _choose_engine(engine, model, controller)
+    if live is not None:
+        progress = _with_snapshots(progress, live, model, setup.data)
     status, last = STATUS_OK, 0
     if used == "fast":
         try:
@@ -256,6 +265,28 @@ def _warn_fallback(reason: str) -> None:
         RuntimeWarning,
         stacklevel=4,
     )
+
+
+def _with_snapshots(
+    progress: Progress | None, live: Live, model: BodyModel, d: mujoco.MjData
+) -> Progress:
+    """``progress``, followed by a snapshot of the pose for ``live`` (between steps)."""
+    sq, qadr = model.support_qpos, model.qpos_adr
+    joints = model.chain.joint_names
+
+    def report(fraction: float) -> None:
+        if progress is not None:
+            progress(fraction)
+        pose = {
+            "time": float(d.time),
+            "support_translation": float(d.qpos[sq[0]]),
+            "support_tilt": float(d.qpos[sq[1]]),
+        }
+        for joint, adr in zip(joints, qadr, strict=True):
+            pose[f"{joint}_angle"] = float(d.qpos[adr])
+        live(pose)
+
+    return report
 
 
 def _reference_loop(s: LoopSetup, progress: Progress | None) -> tuple[int, int]:
