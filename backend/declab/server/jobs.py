@@ -83,11 +83,16 @@ CREATE TABLE IF NOT EXISTS jobs (
     created_at       REAL NOT NULL,
     started_at       REAL,
     finished_at      REAL,
-    updated_at       REAL NOT NULL
+    updated_at       REAL NOT NULL,
+    latest_pose      TEXT
 );
 CREATE INDEX IF NOT EXISTS jobs_ready ON jobs (state, priority DESC, seq);
 CREATE INDEX IF NOT EXISTS jobs_sweep ON jobs (sweep_id);
 """
+
+#: Columns added after the first release: ``(name, SQL type)``, added to an
+#: existing database by :meth:`JobQueue.create_schema`.
+_ADDED_COLUMNS: tuple[tuple[str, str], ...] = (("latest_pose", "TEXT"),)
 
 
 def new_job_id() -> str:
@@ -140,6 +145,8 @@ class Job:
     started_at: float | None
     finished_at: float | None
     updated_at: float
+    #: The running attempt's latest pose snapshot (see ``declab.simulate``), or ``None``.
+    latest_pose: dict[str, float] | None = None
 
     @classmethod
     def from_row(cls, row: sqlite3.Row) -> Job:
@@ -162,6 +169,7 @@ class Job:
             started_at=row["started_at"],
             finished_at=row["finished_at"],
             updated_at=row["updated_at"],
+            latest_pose=_pose(row),
         )
 
     @property
@@ -178,8 +186,18 @@ class JobQueue:
         self.max_attempts = max_attempts
 
     def create_schema(self) -> None:
-        """Create the tables and indexes if they are missing."""
+        """Create the tables and indexes if they are missing, and add the columns
+        that a database made by an older version lacks."""
         self.db.execute_script(JOB_SCHEMA)
+        with self.db.session() as conn:
+            present = {r["name"] for r in conn.execute("PRAGMA table_info(jobs)")}
+            for name, sql_type in _ADDED_COLUMNS:
+                if name not in present:
+                    try:
+                        conn.execute(f"ALTER TABLE jobs ADD COLUMN {name} {sql_type}")
+                    except sqlite3.OperationalError as exc:  # another process added it first
+                        if "duplicate column" not in str(exc):
+                            raise
 
     # ------------------------------------------------------------ submit
     def submit(
@@ -239,7 +257,7 @@ class JobQueue:
                 return None
             conn.execute(
                 "UPDATE jobs SET state = 'running', attempt = attempt + 1, progress = 0, "
-                "started_at = ?, updated_at = ? WHERE seq = ?",
+                "latest_pose = NULL, started_at = ?, updated_at = ? WHERE seq = ?",
                 (now, now, row["seq"]),
             )
             claimed = conn.execute("SELECT * FROM jobs WHERE seq = ?", (row["seq"],)).fetchone()
@@ -247,14 +265,34 @@ class JobQueue:
 
     # ---------------------------------------------------- worker updates
     def set_progress(
-        self, job_id: str, attempt: int, fraction: float, conn: sqlite3.Connection | None = None
+        self,
+        job_id: str,
+        attempt: int,
+        fraction: float,
+        conn: sqlite3.Connection | None = None,
+        *,
+        pose: dict[str, float] | None = None,
     ) -> None:
-        """Record progress of a running attempt (ignored for a stale attempt)."""
-        sql = (
-            "UPDATE jobs SET progress = ?, updated_at = ? "
-            "WHERE job_id = ? AND attempt = ? AND state = 'running'"
-        )
-        args = (min(max(float(fraction), 0.0), 1.0), time.time(), job_id, attempt)
+        """Record progress of a running attempt (ignored for a stale attempt).
+
+        With ``pose`` the attempt's latest pose snapshot is stored in the same
+        statement (one write for both).
+        """
+        fraction = min(max(float(fraction), 0.0), 1.0)
+        sql: str
+        args: tuple[Any, ...]
+        if pose is None:
+            sql = (
+                "UPDATE jobs SET progress = ?, updated_at = ? "
+                "WHERE job_id = ? AND attempt = ? AND state = 'running'"
+            )
+            args = (fraction, time.time(), job_id, attempt)
+        else:
+            sql = (
+                "UPDATE jobs SET progress = ?, latest_pose = ?, updated_at = ? "
+                "WHERE job_id = ? AND attempt = ? AND state = 'running'"
+            )
+            args = (fraction, json.dumps(pose), time.time(), job_id, attempt)
         if conn is not None:
             conn.execute(sql, args)
             return
@@ -321,8 +359,9 @@ class JobQueue:
             else:
                 state, error = "queued", None
             conn.execute(
-                "UPDATE jobs SET state = ?, error = ?, progress = 0, updated_at = ?, "
-                "finished_at = CASE WHEN ? = 'queued' THEN NULL ELSE ? END WHERE job_id = ?",
+                "UPDATE jobs SET state = ?, error = ?, progress = 0, latest_pose = NULL, "
+                "updated_at = ?, finished_at = CASE WHEN ? = 'queued' THEN NULL ELSE ? END "
+                "WHERE job_id = ?",
                 (state, error, now, state, now, job_id),
             )
         return state
@@ -347,8 +386,8 @@ class JobQueue:
                 (now, now, self.max_attempts),
             )
             cur = conn.execute(
-                "UPDATE jobs SET state = 'queued', progress = 0, updated_at = ? "
-                "WHERE state = 'running'",
+                "UPDATE jobs SET state = 'queued', progress = 0, latest_pose = NULL, "
+                "updated_at = ? WHERE state = 'running'",
                 (now,),
             )
         return cur.rowcount
@@ -448,3 +487,14 @@ class JobQueue:
             "n_points": row["n_points"],
             "request": json.loads(row["request"]),
         }
+
+
+def _pose(row: sqlite3.Row) -> dict[str, float] | None:
+    """The ``latest_pose`` column decoded (``None`` if absent, empty or not a JSON object)."""
+    if "latest_pose" not in row.keys() or not row["latest_pose"]:  # noqa: SIM118
+        return None
+    try:
+        pose = json.loads(row["latest_pose"])
+    except ValueError:
+        return None
+    return {str(k): float(v) for k, v in pose.items()} if isinstance(pose, dict) else None

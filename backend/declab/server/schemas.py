@@ -21,6 +21,7 @@ __all__ = [
     "CompareResponse",
     "Health",
     "JobCreated",
+    "JobLatest",
     "JobList",
     "JobPublic",
     "MetricsPublic",
@@ -80,6 +81,34 @@ class JobPublic(BaseModel):
             created_at=job.created_at,
             started_at=job.started_at,
             finished_at=job.finished_at,
+        )
+
+
+class JobLatest(BaseModel):
+    """A job's latest state for live views: progress and the body's latest pose.
+
+    ``pose`` is ``{"time": s, "support_tilt": rad, "support_translation": m,
+    "<joint>_angle": rad, ...}`` as the running attempt last stored it (kept
+    once the job is done), or ``None`` before the first snapshot. ``body`` is
+    the spec's body section (the model to draw the pose with).
+    """
+
+    job_id: str
+    state: str
+    progress: float
+    pose: dict[str, float] | None
+    body: dict[str, Any] | None = None
+
+    @classmethod
+    def of(cls, job: Job) -> JobLatest:
+        """From a queue row."""
+        body = job.spec.get("body")
+        return cls(
+            job_id=job.job_id,
+            state=job.state,
+            progress=job.progress,
+            pose=job.latest_pose,
+            body=body if isinstance(body, dict) else None,
         )
 
 

@@ -5,9 +5,10 @@ Dask workers). It never imports FastAPI. :func:`execute_job` takes a picklable
 :class:`JobTask`, calls :func:`declab.experiment.run_experiment`, writes the
 trial atomically to the run store, and returns a :class:`JobResult` that the
 dispatcher commits (catalog row and job state in one transaction). Progress
-goes straight to the job's row; the same progress callback checks, a few times
-a second, whether the job was cancelled and then raises :class:`JobCancelled`
-out of the simulation.
+goes straight to the job's row, together with the body's latest pose (the
+``live`` callback of ``run_experiment``, for the viewer's live mode) in the same
+write; the same progress callback checks, a few times a second, whether the job
+was cancelled and then raises :class:`JobCancelled` out of the simulation.
 
 Everything a process can keep between jobs (the SQLite connection, the run
 store, the imported and compiled simulation code) is kept in module globals, so
@@ -143,12 +144,20 @@ def package_versions() -> dict[str, str]:
 
 class _Progress:
     """The progress callback handed to ``run_experiment``: records progress and
-    raises :class:`JobCancelled` once the job should stop (both throttled)."""
+    raises :class:`JobCancelled` once the job should stop (both throttled).
 
-    def __init__(self, task: JobTask, conn: sqlite3.Connection) -> None:
+    With ``with_pose`` the progress is written by :meth:`live` instead, which
+    the simulation calls right after each progress report with the body's
+    pose: progress and pose then go to the row in one statement, at most every
+    :data:`PROGRESS_INTERVAL_S`, and always for the final report (fraction 1).
+    """
+
+    def __init__(self, task: JobTask, conn: sqlite3.Connection, *, with_pose: bool = False) -> None:
         self.task = task
         self.conn = conn
         self.queue = JobQueue(Database(task.db_path))
+        self.with_pose = with_pose
+        self.fraction = 0.0
         self.last_write = 0.0
         self.last_check = 0.0
 
@@ -159,9 +168,20 @@ class _Progress:
             self.last_check = now
             if self.queue.should_stop(job_id, attempt, conn=self.conn):
                 raise JobCancelled(job_id)
-        if now - self.last_write >= PROGRESS_INTERVAL_S:
+        self.fraction = fraction
+        if not self.with_pose and now - self.last_write >= PROGRESS_INTERVAL_S:
             self.last_write = now
             self.queue.set_progress(job_id, attempt, fraction, conn=self.conn)
+
+    def live(self, pose: dict[str, float]) -> None:
+        """Store ``pose`` (and the progress just reported) in the job's row, throttled."""
+        now = time.monotonic()
+        if self.fraction < 1.0 and now - self.last_write < PROGRESS_INTERVAL_S:
+            return
+        self.last_write = now
+        self.queue.set_progress(
+            self.task.job_id, self.task.attempt, self.fraction, conn=self.conn, pose=pose
+        )
 
 
 def _summary_metrics(data: pd.DataFrame, analysis: dict[str, Any] | None) -> dict[str, float]:
@@ -209,8 +229,8 @@ def execute_job(task: JobTask) -> JobResult:
     t0 = time.perf_counter()
     try:
         spec = ExperimentSpec.model_validate(task.spec)
-        progress = _Progress(task, _connection(task.db_path))
-        trial = run_experiment(spec, progress=progress)
+        progress = _Progress(task, _connection(task.db_path), with_pose=True)
+        trial = run_experiment(spec, progress=progress, live=progress.live)
         timings["simulate_s"] = time.perf_counter() - t0
     except JobCancelled:
         return JobResult(task.job_id, task.attempt, "cancelled")

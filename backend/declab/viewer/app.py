@@ -11,14 +11,16 @@ The viser panel has three folders:
 * **Replay**: pick a run (newest first), add ghosts (more run ids, drawn
   semi-transparent in the dashboard's run colours), scrub the time, play or
   pause, change the speed.
-* **Live**: follow a job by id. The API has no partial trial data yet, so the
-  viewer shows the job's progress and replays the run the moment it is stored.
+* **Live**: follow a job by id. While it runs the viewer polls
+  ``/api/jobs/{id}/latest`` and draws the body at the job's latest pose (a few
+  updates a second); the moment the run is stored it replays it.
 * **Launch**: a preset, its duration and every module's gains and thresholds;
   *Launch run* posts the spec to ``POST /api/runs`` and follows the job.
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import threading
 import time
@@ -29,12 +31,12 @@ import httpx
 import numpy as np
 import viser
 
-from declab.body.model import build_model
+from declab.body.model import BodyModel, build_model
 from declab.experiment import build_body
 from declab.spec import BodySpec
 from declab.viewer.control import ControlServer
 from declab.viewer.defaults import body_layout
-from declab.viewer.replay import Replay, RunApi
+from declab.viewer.replay import Replay, RunApi, pose_qpos
 from declab.viewer.scene import BodyScene
 
 __all__ = ["GHOST_OPACITY", "PALETTE", "Viewer", "ViewerHandle", "start_viewer"]
@@ -55,7 +57,8 @@ PALETTE: tuple[tuple[int, int, int], ...] = (
 )
 GHOST_OPACITY = 0.35
 FRAME_S = 1.0 / 30.0
-LIVE_POLL_S = 0.5
+#: Seconds between polls of a followed job's latest pose (8 Hz).
+LIVE_POLL_S = 0.125
 SPEEDS = ("0.25", "0.5", "1", "2", "4")
 _NONE = "(no run)"
 
@@ -135,6 +138,10 @@ class Viewer:
         self.live_job: str | None = None
         self.live_progress = 0.0
         self.live_state: str | None = None
+        self.live_pose: dict[str, float] | None = None
+        self.live_scene: BodyScene | None = None
+        self._live_key: str | None = None
+        self._live_models: dict[str, BodyModel] = {}
         self.status = "No run loaded. Pick one under Replay, or launch one."
         self._dirty = True
         self._stop = threading.Event()
@@ -294,6 +301,8 @@ class Viewer:
                 job = change["live_job"]
                 if job is not None and not isinstance(job, str):
                     raise ValueError("live_job must be a job id or null")
+                if job != self.live_job:
+                    self.end_live()
                 self.live_job, self.live_state, self.live_progress = job, None, 0.0
                 self.live_bar.visible = job is not None
         return self.state()
@@ -326,6 +335,9 @@ class Viewer:
                 scene.remove()
             self.replays = loaded
             self.scenes = [self._scene_for(i, r) for i, r in enumerate(loaded)]
+            if self.live_scene is not None:  # the live body stays the only one shown
+                for scene in self.scenes:
+                    scene.set_visible(False)
             if loaded and self.preview is not None:
                 self.preview.set_visible(False)
             elif not loaded:
@@ -468,20 +480,85 @@ class Viewer:
                 + (f" · push {r.push_at(self.time):+.0f} N" if r.push else "")
             )
         if self.live_job:
+            pose = self.live_pose
             lines.append(
                 f"Following `{self.live_job[:16]}…`: {self.live_state or '…'} "
                 f"{100 * self.live_progress:.0f} %"
+                + (
+                    f" · t = {pose['time']:.2f} s · support tilt "
+                    f"{float(np.degrees(pose['support_tilt'])):+.2f}°"
+                    if pose and "time" in pose and "support_tilt" in pose
+                    else ""
+                )
             )
         return "  \n".join(lines)
 
     # -------------------------------------------------------------- live
+    def _live_model(self, body: dict[str, Any] | None) -> tuple[str, BodyModel]:
+        """The model a followed job's pose is drawn with (its spec's body; cached)."""
+        key = json.dumps(body or {}, sort_keys=True)
+        model = self._live_models.get(key)
+        if model is None:
+            model = build_model(build_body(BodySpec.model_validate(body or {})))
+            self._live_models[key] = model
+        return key, model
+
+    def show_live_pose(self, pose: dict[str, float], body: dict[str, Any] | None = None) -> None:
+        """Draw the body at a running job's latest ``pose`` (``/api/jobs/{id}/latest``).
+
+        ``body`` is the job spec's body section (default: the default body).
+        The live body replaces whatever is shown until :meth:`end_live`.
+
+        Raises:
+            ValueError: The pose does not fit the model (see :func:`pose_qpos`).
+        """
+        key, model = self._live_model(body)
+        qpos = pose_qpos(model, pose)
+        with self.lock:
+            if self.live_scene is not None and key != self._live_key:
+                self.live_scene.remove()
+                self.live_scene = None
+            if self.live_scene is None:
+                self.live_scene = BodyScene(
+                    self.server, model.model, "live", link_bodies=list(model.chain.link_names)
+                )
+                self._live_key = key
+                for scene in self.scenes:
+                    scene.set_visible(False)
+                if self.preview is not None:
+                    self.preview.set_visible(False)
+            self.live_pose = dict(pose)
+            self.live_scene.set_qpos(qpos)
+            show_com = bool(self.com_checkbox.value)
+            for node in (self.live_scene.com, self.live_scene.com_line, self.live_scene.com_foot):
+                node.visible = show_com
+
+    def end_live(self) -> None:
+        """Take the live body away and show the replayed runs (or the preview) again."""
+        with self.lock:
+            self.live_pose = None
+            if self.live_scene is None:
+                return
+            self.live_scene.remove()
+            self.live_scene, self._live_key = None, None
+            for scene in self.scenes:
+                scene.set_visible(True)
+            if not self.scenes:
+                self._show_preview()
+            self._mark_dirty()
+
     def _live_loop(self) -> None:
         while not self._stop.wait(LIVE_POLL_S):
             job_id = self.live_job
             if job_id is None:
                 continue
             try:
-                job = self.api.get(f"/api/jobs/{job_id}")
+                latest = self.api.get(f"/api/jobs/{job_id}/latest")
+                job = (
+                    self.api.get(f"/api/jobs/{job_id}")
+                    if latest["state"] in ("done", "failed", "cancelled")
+                    else None
+                )
             except httpx.HTTPError as exc:
                 with self.lock:
                     self.live_state = f"unreachable ({exc})"
@@ -489,23 +566,33 @@ class Viewer:
             with self.lock:
                 if self.live_job != job_id:
                     continue
-                self.live_state, self.live_progress = job["state"], float(job["progress"])
+                self.live_state, self.live_progress = latest["state"], float(latest["progress"])
                 _assign(self.live_bar, 100.0 * self.live_progress)
+                if job is None and latest.get("pose"):
+                    try:
+                        self.show_live_pose(latest["pose"], latest.get("body"))
+                    except ValueError as exc:
+                        self.status = f"⚠ live pose: {exc}"
+            if job is None:
+                continue
             if job["state"] == "done":
                 with self.lock:
                     self.live_job = None
                     self.live_bar.visible = False
                 try:
                     self.show_runs([job["run_id"]])
+                    self.end_live()
                     self.refresh_runs()
                     self.update({"time": 0.0, "playing": True})
                 except ValueError as exc:
+                    self.end_live()
                     self.status = f"⚠ {exc}"
-            elif job["state"] in ("failed", "cancelled"):
+            else:
                 with self.lock:
                     self.status = f"Job {job['state']}: {(job.get('error') or '').splitlines()[:1]}"
                     self.live_job = None
                     self.live_bar.visible = False
+                    self.end_live()
 
     # ------------------------------------------------------------ launch
     def _refresh_presets(self) -> None:

@@ -23,7 +23,7 @@ from declab.body.model import BodyModel, build_model
 from declab.experiment import build_body
 from declab.spec import ExperimentSpec, PushSpec
 
-__all__ = ["MAX_REPLAY_POINTS", "Replay", "RunApi", "qpos_columns"]
+__all__ = ["MAX_REPLAY_POINTS", "Replay", "RunApi", "pose_qpos", "qpos_columns"]
 
 FloatArray = NDArray[np.float64]
 
@@ -41,6 +41,23 @@ def qpos_columns(body: BodyModel) -> list[str]:
     if "" in columns:
         raise ValueError("the model has qpos entries no trace column fills")
     return columns
+
+
+def pose_qpos(body: BodyModel, pose: Mapping[str, float]) -> FloatArray:
+    """``qpos`` of a live pose snapshot (``support_translation``, ``support_tilt``,
+    ``<joint>_angle``; see ``declab.simulate``), in the model's ``qpos`` order.
+
+    Raises:
+        ValueError: A value the model needs is missing or not finite.
+    """
+    columns = qpos_columns(body)
+    missing = [c for c in columns if c not in pose]
+    if missing:
+        raise ValueError(f"the pose lacks {missing}")
+    qpos = np.array([float(pose[c]) for c in columns], dtype=float)
+    if not np.isfinite(qpos).all():
+        raise ValueError("the pose has non-finite values")
+    return qpos
 
 
 @dataclass

@@ -1,4 +1,5 @@
-"""``/api/jobs``: a job's state, its progress as Server-Sent Events, cancellation."""
+"""``/api/jobs``: a job's state, its progress as Server-Sent Events, its latest
+pose (live views), cancellation."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from fastapi.responses import StreamingResponse
 from declab.server.deps import CurrentUser, LabDep, forbid_unless_owner, not_found
 from declab.server.jobs import JOB_ID_PATTERN, Job
 from declab.server.lab import Lab
-from declab.server.schemas import JobList, JobPublic
+from declab.server.schemas import JobLatest, JobList, JobPublic
 
 __all__ = ["format_event", "router"]
 
@@ -55,6 +56,16 @@ def list_jobs(
 def get_job(job_id: JobIdPath, lab: LabDep, _principal: CurrentUser) -> JobPublic:
     """State, progress, timestamps and error text of one job."""
     return JobPublic.of(_job(lab, job_id))
+
+
+@router.get("/jobs/{job_id}/latest", response_model=JobLatest)
+def get_job_latest(job_id: JobIdPath, lab: LabDep, _principal: CurrentUser) -> JobLatest:
+    """State, progress and the body's latest pose of one job (poll it to watch a run live).
+
+    The pose is updated a few times a second while the job runs; ``null``
+    until the first snapshot.
+    """
+    return JobLatest.of(_job(lab, job_id))
 
 
 @router.post("/jobs/{job_id}/cancel", response_model=JobPublic)
