@@ -252,6 +252,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValidationError, ParameterError, FileNotFoundError) as exc:
         print(f"declab: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader went away (`declab presets | head`)
+        sys.stderr.close()
+        return 0
     return code
 
 
