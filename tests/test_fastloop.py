@@ -70,6 +70,33 @@ def test_fast_loop_agrees_with_the_reference_path(stimulus, duration) -> None:  
     assert fast.data.notna().all().all()  # nothing left unrecorded (the last COP row included)
 
 
+@pytest.mark.parametrize("duration", [0.1, 1.3])
+def test_correlated_noise_and_short_trials_agree(duration: float) -> None:
+    """Gauss-Markov noise drawn in the callback is the reference loop's table;
+    a trial shorter than one staging block, and one that ends mid-block, are
+    recorded whole."""
+    chain = n_link(2)
+    noise = SensorNoise(vestibular_angle=deg(0.1), joint_torque=1.0, correlation_time=0.05)
+    trials = {
+        engine: simulate(
+            chain,
+            DecChain(chain),
+            SupportTiltSine(deg(2), 0.5),
+            duration,
+            noise=noise,
+            seed=4,
+            engine=engine,  # type: ignore[arg-type]
+        )
+        for engine in ("fast", "reference")
+    }
+    _assert_same_table(trials["fast"], trials["reference"])
+    quiet = simulate(chain, DecChain(chain), SupportTiltSine(deg(2), 0.5), duration, seed=4)
+    est = "ankle_est_gravity"
+    assert not np.allclose(trials["fast"].data[est], quiet.data[est])  # the noise is applied
+    assert len(trials["fast"].data) == round(duration / 0.001)
+    assert trials["fast"].data.notna().all().all()
+
+
 def test_a_fall_ends_both_loops_at_the_same_step() -> None:
     chain = n_link(6)
     stim = Push(900.0, 0.3, 0.5, "head", 0.1)
@@ -119,7 +146,7 @@ def _setup(chain, steps: int, push_force: np.ndarray) -> LoopSetup:  # type: ign
         fall_angle=deg(45),
         sensor_index=reader.index,
         ft_index=reader.ankle_ft,
-        noise=np.zeros((steps, controller.noise_size)),
+        noise=SensorNoise().generator(0, n),
         set_point=np.zeros((steps, n)),
         set_rate=np.zeros((steps, n)),
         drive=SupportDrive(np.zeros((steps, 2)), model.dt),

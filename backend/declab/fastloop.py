@@ -20,18 +20,22 @@ before actuation), so the two loops agree to rounding; the tests hold them to
 
 Where the trial's state lives. Everything the callback touches lives in numpy
 arrays owned by the Python caller for the whole trial: the controller's
-arrays, the stimulus tables, mjData's own arrays and the record, which is the
-trial table's own (columns, T) block (:class:`Recording`: each step writes its
-column entries in place, so the table needs no copy afterwards). Their
-addresses and sizes go into a small int64 *context block* (layout: the
-``X_*`` and ``A_*`` constants below); the block's address goes into
-``mjData.userdata[1]`` next to a magic word in ``userdata[0]`` (the body model
-reserves :data:`~declab.body.model.USERDATA_SIZE` slots). A context block per
+arrays, the sensor-noise generator (:class:`~declab.sensors.NoiseGenerator`:
+each control step's noise is drawn inside the step, the very rows the
+reference loop takes from its table), the stimulus tables, mjData's own
+arrays and the record. The record is the trial table's own (columns, T)
+block (:class:`Recording`): each step writes one row of a small staging
+block, and every :data:`STAGE` steps that block is copied into the table's
+rows, so the table needs no copy afterwards and the step writes one memory
+stream, not forty. Their addresses and sizes go into a small int64 *context
+block* (layout: the ``X_*`` and ``A_*`` constants below); the block's address
+goes into ``mjData.userdata[1]`` next to a magic word in ``userdata[0]`` (the
+body model reserves :data:`~declab.body.model.USERDATA_SIZE` slots). A context block per
 mjData, not a process-global registry, because the callback is
 process-global and may see any mjData: the block names the one it belongs to.
 The ankle force/torque (acceleration stage) is computed by MuJoCo after the
 callback, so the callback records the previous step's and Python the last
-one after each chunk.
+one after each chunk; Python also copies the last, partial staging block.
 
 Finding ``userdata`` from a raw ``mjData*``. The callback receives bare
 struct pointers. At start-up (once per process) :func:`layout` finds the byte
@@ -43,9 +47,10 @@ values; both on two differently sized probe models, which must agree. Every
 trial re-checks the words of its own mjData and mjModel. The offsets are
 baked into the compiled callback as constants (numba's disk cache keys on
 them, so a MuJoCo upgrade that moves a field recompiles, it never misreads;
-likewise on a hash of the controller's sources, which numba would not
-notice). The first compilation takes some seconds; later processes load it.
-If any check fails, :func:`unavailable_reason` says why and
+likewise on a hash of the controller's and the noise generator's sources,
+:func:`~declab.dec.kernels.sources_tag`, which numba would not notice). The
+first compilation takes some seconds; later processes load it. If any
+check fails, :func:`unavailable_reason` says why and
 :func:`declab.simulate.simulate` falls back to the Python loop with a warning.
 
 Safety. The callback acts only when the model reserves the userdata slots,
@@ -62,12 +67,10 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import hashlib
 import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -76,9 +79,10 @@ from numpy.typing import NDArray
 
 from declab.body.model import USERDATA_SIZE, BodyModel, SupportDrive
 from declab.dec.chain import DecChain
-from declab.dec.kernels import HAVE_NUMBA, jitable
+from declab.dec.kernels import HAVE_NUMBA, jitable, sources_tag
 from declab.dec.layout import NCH, NP, NR, NS, NW, STATUS_OK
 from declab.dec.step import chain_step, finish_step
+from declab.sensors import NoiseGenerator, noise_step
 
 __all__ = [
     "FastLoopUnavailableError",
@@ -104,19 +108,30 @@ MAGIC = 0x4445434C41420001
 # scalars
 X_MAGIC, X_DATA, X_K, X_STEPS, X_EVERY, X_N, X_NQ, X_NV, X_NU = range(9)
 X_NSENS, X_NNOISE, X_NPUSH, X_LB, X_NBODY, X_NSENSORDATA, X_NM = range(9, 16)
-X_STATUS, X_STOP, X_PENDING, X_NCOLS = range(16, 20)
+X_STATUS, X_STOP, X_PENDING, X_NCOLS, X_NREC, X_NOISE_ON = range(16, 22)
 # addresses: mjData arrays
-A_QPOS, A_QVEL, A_CTRL, A_SENSORDATA, A_XFRC, A_M, A_XPOS, A_XMAT, A_XIPOS = range(20, 29)
+A_QPOS, A_QVEL, A_CTRL, A_SENSORDATA, A_XFRC, A_M, A_XPOS, A_XMAT, A_XIPOS = range(22, 31)
 # addresses: controller arrays and scratch
-A_P, A_S, A_B, A_W, A_R, A_SENS, A_Q, A_QD, A_TAU = range(29, 38)
+A_P, A_S, A_B, A_W, A_R, A_SENS, A_Q, A_QD, A_TAU = range(31, 40)
 # addresses: index maps (int64)
-A_SENS_INDEX, A_FT_INDEX, A_QADR, A_VADR, A_CADR = range(38, 43)
-A_SQ, A_SD, A_SCTRL, A_DIAG, A_PUSH_BODY = range(43, 48)
+A_SENS_INDEX, A_FT_INDEX, A_QADR, A_VADR, A_CADR = range(40, 45)
+A_SQ, A_SD, A_SCTRL, A_DIAG, A_PUSH_BODY = range(45, 50)
 # addresses: inputs over time and constants
-A_NOISE, A_SP, A_SPD, A_DRV_POS, A_DRV_VEL, A_DRV_ACC, A_PUSH_F, A_PUSH_H, A_FLOAT = range(48, 57)
-# addresses: the record (the table's block, its row maps, the ankle force/torque)
-A_TABLE, A_ROWS_QPOS, A_ROWS_QVEL, A_ROWS_TAU, A_ROWS_OUT, A_REC_FT = range(57, 63)
-NCTX = 64
+A_SP, A_SPD, A_DRV_POS, A_DRV_VEL, A_DRV_ACC, A_PUSH_F, A_PUSH_H, A_FLOAT = range(50, 58)
+# addresses: the record (the table's block, the staging block and its rows,
+# the ankle force/torque)
+A_TABLE, A_STAGE, A_STAGE_ROWS, A_REC_FT = range(58, 62)
+# addresses: the sensor noise generator (sensors.NoiseGenerator) and its row
+A_N_STATE, A_N_STD, A_N_COEF, A_N_VALUE, A_N_WHITE, A_N_ROW = range(62, 68)
+NCTX = 68
+#: Steps per staging block: the callback records each step as one row of a
+#: small (STAGE, channels) block that stays in cache and copies it into the
+#: table's rows every STAGE steps. Written straight into the (columns, T)
+#: table, the forty-odd channels of a step land in as many memory streams,
+#: more than the hardware prefetcher follows: that alone cost 10-15 % of
+#: mj_step; a (channels, STAGE) block still touched forty cache lines per
+#: step (5 % more than one row).
+STAGE = 256
 # float constants (A_FLOAT)
 F_DT, F_G, F_FALL, F_KP, F_KD = 0, 1, 2, 3, 4
 NFLOAT = 5
@@ -186,6 +201,27 @@ def apply_pushes(
         r_z = point_z - xipos[b, 2]
         xfrc[b, 0] += f
         xfrc[b, 4] += r_z * f  # torque about y: r_z F_x - r_x F_z
+
+
+@jitable
+def flush_stage(stage: Array, rows: IntArray, table: Array, start: int, count: int) -> None:
+    """Copy the first ``count`` steps of the staging block ``stage`` (STAGE,
+    channels) into columns ``start .. start + count`` of the table's rows
+    ``rows`` (channels,) of ``table`` (columns, T)."""
+    for c in range(rows.shape[0]):
+        row = rows[c]
+        for i in range(count):
+            table[row, start + i] = stage[i, c]
+
+
+def staged_rows(rec: Recording) -> IntArray:
+    """The table row of each staged channel, in the callback's order: every
+    ``qpos`` entry, then per joint its velocity, active torque and the
+    controller's outputs ``R[j, :]``."""
+    parts = [rec.qpos_rows]
+    for j in range(rec.qvel_rows.size):
+        parts += [rec.qvel_rows[j : j + 1], rec.tau_rows[j : j + 1], rec.out_rows[j]]
+    return np.ascontiguousarray(np.concatenate(parts), dtype=np.int64)
 
 
 # ------------------------------------------------------------ struct layout
@@ -400,16 +436,27 @@ if HAVE_NUMBA:
             for i in range(nsens):
                 sens[i] = sensordata[sens_index[i]]
             kc = k if every == 1 else k // every
+            nrow = _f64(ctx, A_N_ROW, 0, (nnoise,))
+            if ctx[X_NOISE_ON] != 0:
+                noise_step(
+                    carray(_ptr(ctx[A_N_STATE]), (4,), np.uint64),
+                    _f64(ctx, A_N_STD, 0, (nnoise,)),
+                    _f64(ctx, A_N_COEF, 0, (2,)),
+                    _f64(ctx, A_N_VALUE, 0, (nnoise,)),
+                    _f64(ctx, A_N_WHITE, 0, (nnoise,)),
+                    kc == 0,
+                    nrow,
+                )
             chain_step(
                 kc,
                 fl[F_DT],
                 fl[F_G],
                 P,
                 _f64(ctx, A_S, 0, (n, NS)),
-                _f64(ctx, A_B, 0, (n, NCH, ctx[X_LB])),
+                _f64(ctx, A_B, 0, (n, ctx[X_LB], NCH)),
                 _f64(ctx, A_W, 0, (n, NW)),
                 sens,
-                _f64(ctx, A_NOISE, kc * nnoise, (nnoise,)),
+                nrow,
                 _f64(ctx, A_SP, k * n, (n,)),
                 _f64(ctx, A_SPD, k * n, (n,)),
                 R,
@@ -451,20 +498,29 @@ if HAVE_NUMBA:
                 _f64(ctx, A_XMAT, 0, (nbody, 9)),
                 _f64(ctx, A_XIPOS, 0, (nbody, 3)),
             )
-        # Record this step (the state the controller acted on) straight into
-        # the table's columns: row r of the (columns, T) block, sample k.
-        table = _f64(ctx, A_TABLE, k, (ctx[X_NCOLS] * steps,))
-        rows_qpos = _i64(ctx, A_ROWS_QPOS, (nq,))
+        # Record this step (the state the controller acted on) into the
+        # staging block, in the order of :func:`staged_rows`; a full block
+        # goes into the table's rows.
+        nrec = ctx[X_NREC]
+        slot = k % STAGE
+        stage = _f64(ctx, A_STAGE, slot * nrec, (nrec,))  # this step's row
         for i in range(nq):
-            table[rows_qpos[i] * steps] = qpos[i]
-        rows_qvel = _i64(ctx, A_ROWS_QVEL, (n,))
-        rows_tau = _i64(ctx, A_ROWS_TAU, (n,))
-        rows_out = _i64(ctx, A_ROWS_OUT, (n, NR))
+            stage[i] = qpos[i]
+        c = nq
         for j in range(n):
-            table[rows_qvel[j] * steps] = qd[j]
-            table[rows_tau[j] * steps] = tau[j]
-            for c in range(NR):
-                table[rows_out[j, c] * steps] = R[j, c]
+            stage[c] = qd[j]
+            stage[c + 1] = tau[j]
+            for r in range(NR):
+                stage[c + 2 + r] = R[j, r]
+            c += 2 + NR
+        if slot == STAGE - 1:
+            flush_stage(
+                _f64(ctx, A_STAGE, 0, (STAGE, nrec)),
+                _i64(ctx, A_STAGE_ROWS, (nrec,)),
+                _f64(ctx, A_TABLE, 0, (ctx[X_NCOLS], steps)),
+                k + 1 - STAGE,
+                STAGE,
+            )
         ctx[X_PENDING] = k
         ctx[X_K] = k + 1
         if status != STATUS_OK:
@@ -509,16 +565,24 @@ _USERS = 0
 
 
 def _source_tag() -> int:
-    """A nonzero 63-bit hash of the sources compiled into the callback."""
+    """The tag of the sources compiled into the callback (see
+    :func:`~declab.dec.kernels.sources_tag`)."""
     import declab.body.model
     import declab.dec.kernels
     import declab.dec.layout
     import declab.dec.step
+    import declab.rng
+    import declab.sensors
 
-    h = hashlib.sha256()
-    for module in (declab.dec.kernels, declab.dec.layout, declab.dec.step, declab.body.model):
-        h.update(Path(str(module.__file__)).read_bytes())
-    return int.from_bytes(h.digest()[:8], "little") >> 1 | 1
+    return sources_tag(
+        declab.dec.kernels,
+        declab.dec.layout,
+        declab.dec.step,
+        declab.body.model,
+        declab.rng,
+        declab.sensors,
+        declab.fastloop,
+    )
 
 
 def _callback() -> Any:
@@ -590,7 +654,7 @@ class LoopSetup:
         fall_angle: rad.
         sensor_index: ``sensordata`` indices of the controller's sensor vector.
         ft_index: ``sensordata`` indices of the ankle force (x, z), torque (y).
-        noise: Sensor noise per control step, (ceil(T / every), NNOISE0 + 3N).
+        noise: The trial's sensor noise (fresh; drawn per control step).
         set_point, set_rate: Voluntary set points (rad) and rates, (T, N).
         drive: The support's commanded profile.
         push_force: (T, P) N; push_height: (P,) m; push_body: (P,) body ids.
@@ -605,7 +669,7 @@ class LoopSetup:
     fall_angle: float
     sensor_index: IntArray
     ft_index: IntArray
-    noise: Array
+    noise: NoiseGenerator
     set_point: Array
     set_rate: Array
     drive: SupportDrive
@@ -615,8 +679,9 @@ class LoopSetup:
     rec: Recording
 
 
-def _context(s: LoopSetup) -> tuple[IntArray, list[Any]]:
-    """The context block for ``s`` and the arrays it points to (keep them alive)."""
+def _context(s: LoopSetup) -> tuple[IntArray, list[Any], Array]:
+    """The context block for ``s``, the arrays it points to (keep them alive)
+    and the staging block."""
     keep: list[Any] = []
     ctx = np.zeros(NCTX, dtype=np.int64)
 
@@ -632,8 +697,11 @@ def _context(s: LoopSetup) -> tuple[IntArray, list[Any]]:
     ctx[X_MAGIC], ctx[X_DATA] = MAGIC, d._address
     ctx[X_STEPS], ctx[X_EVERY], ctx[X_N] = s.steps, s.every, n
     ctx[X_NQ], ctx[X_NV], ctx[X_NU] = m.nq, m.nv, m.nu
-    ctx[X_NSENS], ctx[X_NNOISE] = s.sensor_index.size, s.noise.shape[1]
-    ctx[X_NPUSH], ctx[X_LB], ctx[X_NBODY] = s.push_body.size, a.B.shape[2], m.nbody
+    ctx[X_NSENS], ctx[X_NNOISE] = s.sensor_index.size, s.noise.size
+    ctx[X_NOISE_ON] = 0 if s.noise.silent else 1
+    if not s.noise.fresh:
+        raise ValueError("the trial's noise generator has drawn already")
+    ctx[X_NPUSH], ctx[X_LB], ctx[X_NBODY] = s.push_body.size, a.B.shape[1], m.nbody
     ctx[X_NSENSORDATA], ctx[X_NM] = m.nsensordata, d.M.size
     ctx[X_STATUS], ctx[X_STOP], ctx[X_PENDING] = STATUS_OK, 0, -1
     ctx[X_NCOLS] = s.rec.table.shape[0]
@@ -672,14 +740,26 @@ def _context(s: LoopSetup) -> tuple[IntArray, list[Any]]:
         (A_SCTRL, bm.support_ctrl),
         (A_DIAG, bm.m_diag_adr[bm.support_dof]),
         (A_PUSH_BODY, s.push_body),
-        (A_ROWS_QPOS, s.rec.qpos_rows),
-        (A_ROWS_QVEL, s.rec.qvel_rows),
-        (A_ROWS_TAU, s.rec.tau_rows),
-        (A_ROWS_OUT, s.rec.out_rows),
     ):
         put(slot, idx, np.int64)
+    rows = staged_rows(s.rec)
+    if not ((rows >= 0) & (rows < s.rec.table.shape[0])).all():
+        raise ValueError("a staged channel's row lies outside the record's table")
+    stage = np.zeros((STAGE, rows.size))
+    ctx[X_NREC] = rows.size
+    put(A_STAGE_ROWS, rows, np.int64)
+    put(A_STAGE, stage, np.float64, in_place=True)
+    gen = s.noise
+    put(A_N_STATE, gen.state, np.uint64, in_place=True)
     for slot, arr in (
-        (A_NOISE, s.noise),
+        (A_N_STD, gen.std),
+        (A_N_COEF, gen.coef),
+        (A_N_VALUE, gen.value),
+        (A_N_WHITE, gen.white),
+        (A_N_ROW, np.zeros(gen.size)),
+    ):
+        put(slot, arr, np.float64, in_place=True)
+    for slot, arr in (
         (A_SP, s.set_point),
         (A_SPD, s.set_rate),
         (A_DRV_POS, s.drive.position),
@@ -693,7 +773,7 @@ def _context(s: LoopSetup) -> tuple[IntArray, list[Any]]:
     floats[F_DT], floats[F_G] = s.controller.dt, s.controller.g
     floats[F_FALL], floats[F_KP], floats[F_KD] = s.fall_angle, s.drive.kp, s.drive.kd
     put(A_FLOAT, floats, np.float64)
-    return ctx, keep
+    return ctx, keep, stage
 
 
 _DIVERGED = (
@@ -721,12 +801,13 @@ def run_fast(s: LoopSetup, progress: Progress | None = None) -> tuple[int, int]:
     reason = unavailable_reason(s.model) or _check_trial_structs(m, d, layout())
     if reason is not None:
         raise FastLoopUnavailableError(reason)
-    ctx, keep = _context(s)
+    ctx, keep, stage = _context(s)
     userdata = d.userdata.view(np.int64)
     report = max(1, s.steps // 100)
     done = 0
     ft_index = s.ft_index
     warning_stats = [(int(w), d.warning[w]) for w in _DIVERGED]  # live views
+    s.noise.fresh = False  # its arrays advance from the first step on
     with _installed():
         userdata[0], userdata[1] = MAGIC, ctx.ctypes.data
         try:
@@ -747,6 +828,10 @@ def run_fast(s: LoopSetup, progress: Progress | None = None) -> tuple[int, int]:
                     progress(done / s.steps)
         finally:
             userdata[:] = 0
+            # The steps after the last full staging block.
+            last = int(ctx[X_K])
+            start = last - last % STAGE
+            s.rec.table[staged_rows(s.rec), start:last] = stage[: last - start].T
             del keep
     return int(ctx[X_STATUS]), int(ctx[X_K])
 

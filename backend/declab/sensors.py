@@ -2,9 +2,10 @@
 
 The MuJoCo model (:mod:`declab.body.model`) carries the physical sensors; this
 module gathers the channels the DEC controller reads into one vector (layout
-in :mod:`declab.dec.layout`) and draws each channel's Gaussian noise from a
-seeded generator up front, so the same seed gives the same trial bit for bit
-and the step loop allocates nothing.
+in :mod:`declab.dec.layout`) and draws each channel's Gaussian noise, step by
+step, from a seeded generator (:class:`NoiseGenerator`, :mod:`declab.rng`):
+the same seed gives the same trial bit for bit, in either loop, and the step
+allocates nothing.
 
 Channels: head tilt to the gravitational vertical (from the head orientation),
 head angular velocity in space (gyro), head linear acceleration (accelerometer,
@@ -13,16 +14,25 @@ specific force in the head frame), joint angles and velocities, joint torques.
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from declab.body.model import BodyModel
+from declab.dec.kernels import HAVE_NUMBA, jitable, sources_tag
 from declab.dec.layout import NNOISE0
 from declab.errors import ParameterError, check_range
+from declab.rng import seed_state, standard_normals, wrapping
 
-__all__ = ["SensorNoise", "SensorReader"]
+__all__ = ["NOISE_GENERATOR", "NoiseGenerator", "SensorNoise", "SensorReader", "noise_step"]
+
+Array = NDArray[np.float64]
+#: How a seed becomes noise (recorded in every trial's metadata).
+NOISE_GENERATOR = "declab.rng: xoshiro256++ seeded by numpy SeedSequence, 256-layer ziggurat"
 
 
 @dataclass(frozen=True)
@@ -67,30 +77,156 @@ class SensorNoise:
         v[NNOISE0 + 2 * n :] = self.joint_torque
         return v
 
-    def sample(
-        self, rng: np.random.Generator, steps: int, n: int, dt: float | None = None
-    ) -> NDArray[np.float64]:
-        """Noise for ``steps`` control steps (period ``dt`` s) of an ``n``-joint chain.
-
-        Returns shape (steps, NNOISE0 + 3n). Correlated noise is the exact
-        discretisation of a first-order Gauss-Markov process,
-        ``x_k = a x_{k-1} + sqrt(1 - a^2) sigma w_k`` with ``a = exp(-dt / tau)``,
-        started from its stationary distribution.
-        """
+    def generator(self, seed: int, n: int, dt: float | None = None) -> NoiseGenerator:
+        """The noise of one trial of an ``n``-joint chain, control period ``dt`` s
+        (needed for correlated noise), from ``seed``."""
         std = self.std_vector(n)
-        if not std.any():
-            return np.zeros((steps, std.size))
-        white: NDArray[np.float64] = rng.standard_normal((steps, std.size))
+        a = 0.0
         if self.correlation_time > 0.0:
             if dt is None or dt <= 0.0:
                 raise ParameterError("noise.dt", dt, "the control period (> 0 s)")
-            from scipy.signal import lfilter
-
             a = float(np.exp(-dt / self.correlation_time))
-            scale = np.sqrt(1.0 - a * a)
-            white[1:] *= scale  # white[0] keeps unit variance: the stationary start
-            white = np.asarray(lfilter([1.0], [1.0, -a], white, axis=0, zi=None), dtype=float)
-        out: NDArray[np.float64] = white * std
+        return NoiseGenerator(
+            state=seed_state(seed),
+            std=std,
+            coef=np.array([a, np.sqrt(1.0 - a * a)]),
+            value=np.zeros(std.size),
+            white=np.zeros(std.size),
+            silent=not std.any(),
+        )
+
+    def sample(self, seed: int, steps: int, n: int, dt: float | None = None) -> Array:
+        """Noise for ``steps`` control steps (period ``dt`` s) of an ``n``-joint
+        chain from ``seed``, shape (steps, NNOISE0 + 3n): the rows a trial with
+        this seed adds to its sensor vectors (see :class:`NoiseGenerator`)."""
+        return self.generator(seed, n, dt).table(steps)
+
+
+@jitable
+def noise_step(
+    state: NDArray[np.uint64],
+    std: Array,
+    coef: Array,
+    value: Array,
+    white: Array,
+    first: bool,
+    out: Array,
+) -> None:
+    """One control step's noise, (C,) into ``out``.
+
+    White noise (``coef[0] = 0``): ``sigma w_k``. Correlated noise: the exact
+    discretisation of a first-order Gauss-Markov process,
+    ``x_k = a x_{k-1} + sqrt(1 - a^2) sigma w_k`` with ``coef = (a,
+    sqrt(1 - a^2))``, ``a = exp(-dt / tau)``, started from its stationary
+    distribution (``x_0 = sigma w_0``). ``w_k`` standard normal, drawn into
+    ``white``; ``value`` holds ``x_{k-1}`` and receives ``x_k``.
+    """
+    standard_normals(state, white)
+    a, b = coef[0], coef[1]
+    for c in range(out.shape[0]):
+        x = std[c] * white[c]
+        if a != 0.0 and not first:
+            x = a * value[c] + b * x
+        value[c] = x
+        out[c] = x
+
+
+@jitable
+def _noise_rows(
+    state: NDArray[np.uint64],
+    std: Array,
+    coef: Array,
+    value: Array,
+    white: Array,
+    fresh: bool,
+    out: Array,
+) -> None:
+    for k in range(out.shape[0]):
+        noise_step(state, std, coef, value, white, fresh and k == 0, out[k])
+
+
+_ROWS: Callable[..., None] | None = None
+
+
+def _compiled_rows() -> Callable[..., None]:
+    """:func:`_noise_rows`, compiled (once; cached on disk, keyed on the sources)."""
+    global _ROWS
+    if _ROWS is None:
+        if not HAVE_NUMBA:  # pragma: no cover - numba is a dependency
+
+            def interpreted(*args: Any) -> None:
+                with wrapping():
+                    _noise_rows(*args)
+
+            _ROWS = interpreted
+        else:
+            import declab.dec.kernels
+            import declab.rng
+
+            _ROWS = _make_rows(sources_tag(declab.rng, declab.dec.kernels, sys.modules[__name__]))
+    return _ROWS
+
+
+def _make_rows(tag: int) -> Callable[..., None]:
+    from numba import njit
+
+    @njit(cache=True, error_model="numpy")
+    def rows(
+        state: NDArray[np.uint64],
+        std: Array,
+        coef: Array,
+        value: Array,
+        white: Array,
+        fresh: bool,
+        out: Array,
+    ) -> None:  # pragma: no cover - runs compiled
+        if tag == 0:  # never true; ties the cache entry to the sources
+            return
+        _noise_rows(state, std, coef, value, white, fresh, out)
+
+    out: Callable[..., None] = rows
+    return out
+
+
+@dataclass
+class NoiseGenerator:
+    """One trial's sensor noise, drawn step by step (:func:`noise_step`).
+
+    The fast loop draws each control step's row inside its compiled step;
+    the reference loop takes the same rows from :meth:`table`. Either way
+    the generator's arrays advance, so a generator serves one trial.
+
+    Attributes:
+        state: xoshiro256++ state, (4,) uint64 (:mod:`declab.rng`).
+        std: Standard deviation per channel (SI), (C,) = (NNOISE0 + 3N,).
+        coef: ``(a, sqrt(1 - a^2))``; ``a = 0`` for white noise.
+        value: The last row (the Gauss-Markov state), (C,).
+        white: Scratch for the standard normal draws, (C,).
+        silent: Every std is zero: nothing is drawn, the noise is zero.
+        fresh: Nothing drawn yet (the next row starts correlated noise from
+            its stationary distribution).
+    """
+
+    state: NDArray[np.uint64]
+    std: Array
+    coef: Array
+    value: Array
+    white: Array
+    silent: bool
+    fresh: bool = True
+
+    @property
+    def size(self) -> int:
+        return int(self.std.size)
+
+    def table(self, steps: int) -> Array:
+        """The next ``steps`` rows, (steps, C)."""
+        out = np.zeros((steps, self.size))
+        if not self.silent and steps > 0:
+            _compiled_rows()(
+                self.state, self.std, self.coef, self.value, self.white, self.fresh, out
+            )
+            self.fresh = False
         return out
 
 

@@ -21,7 +21,10 @@ Two engines run exactly this, with the same functions for the math:
   (``"auto"``) when the controller is compiled and the loop is available.
 
 Everything is preallocated (no per-step allocation of arrays); the recorded
-table is built once at the end, by the same function for both engines. A
+table is built once at the end, by the same function for both engines: the
+loop records the support pose, joint states, torques and estimates, and one
+compiled pass (:mod:`declab.derived`) adds the link angles in space, the COM,
+the COP and the true disturbances. A
 fall (a link's space angle beyond ``fall_angle``) or a diverging simulation
 ends the trial early with that outcome recorded - never an exception.
 """
@@ -40,7 +43,6 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from declab.body.anthropometry import Chain
-from declab.body.kinematics import chain_kinematics
 from declab.body.model import BodyModel, SupportDrive, build_model
 from declab.dec.chain import DecChain
 from declab.dec.layout import (
@@ -54,6 +56,7 @@ from declab.dec.layout import (
     TORQUE_PARTS,
 )
 from declab.dec.params import ESTIMATES
+from declab.derived import DerivedRows, derive_columns
 from declab.errors import ParameterError, check_range
 from declab.fastloop import (
     FastLoopUnavailableError,
@@ -64,9 +67,9 @@ from declab.fastloop import (
     unavailable_reason,
 )
 from declab.protocols.base import Stimulus, StimulusProfile
-from declab.sensors import SensorNoise, SensorReader
+from declab.sensors import NOISE_GENERATOR, SensorNoise, SensorReader
 from declab.trial import Outcome, Trial
-from declab.units import deg
+from declab.units import GRAVITY, deg
 from declab.version import __version__
 
 __all__ = ["ENGINES", "Engine", "simulate"]
@@ -157,8 +160,7 @@ def simulate(
     support = np.column_stack([profile.support_translation, profile.support_tilt])
     drive = SupportDrive(support, dt)
     push_force, push_point, push_body = _pushes(profile, chain, model)
-    rng = np.random.default_rng(seed)
-    noise_table = noise.sample(rng, (steps + every - 1) // every, n, dt=controller.dt)
+    noise_source = noise.generator(seed, n, dt=controller.dt)
 
     m = model.model
     _install_passive(model, controller)
@@ -177,7 +179,7 @@ def simulate(
         fall_angle=fall_angle,
         sensor_index=reader.index,
         ft_index=reader.ankle_ft,
-        noise=noise_table,
+        noise=noise_source,
         set_point=set_point,
         set_rate=set_rate,
         drive=drive,
@@ -232,6 +234,7 @@ def simulate(
         "controller": controller.describe(),
         "stimulus": stimulus.describe() if stimulus is not None else {"kind": "quiet_stance"},
         "noise": dict(vars(noise)),
+        "noise_generator": NOISE_GENERATOR,
         "duration": float(duration),
         "dt": float(dt),
         "seed": int(seed),
@@ -330,6 +333,7 @@ def _reference_loop(s: LoopSetup, progress: Progress | None) -> tuple[int, int]:
     support_q, support_v, support_m = np.zeros(2), np.zeros(2), np.zeros(2)
     R = controller.arrays.R
     rec, table = s.rec, s.rec.table
+    noise = s.noise.table((steps + every - 1) // every)  # the rows the fast loop draws
     pushes = s.push_body.size > 0
     status, last = STATUS_OK, steps
     report = max(1, steps // 100)
@@ -342,7 +346,7 @@ def _reference_loop(s: LoopSetup, progress: Progress | None) -> tuple[int, int]:
         if k % every == 0:
             np.take(sensordata, s.sensor_index, out=sens)
             kc = k // every
-            controller.step(kc, sens, s.noise[kc], s.set_point[k], s.set_rate[k])
+            controller.step(kc, sens, noise[kc], s.set_point[k], s.set_rate[k])
         np.take(qpos, qadr, out=q)
         np.take(qvel, vadr, out=qd)
         status = controller.finish(q, qd, float(qpos[sq[1]]), s.fall_angle, tau)
@@ -431,34 +435,41 @@ def _table(
     hands the block to pandas as the DataFrame's single block, uncopied.
     """
     chain = model.chain
-    n = chain.n
     t = time.size
     col = dict(zip(names, block, strict=True))  # name -> its row of the block
-    tilt, trans = col["support_tilt"], col["support_translation"]
     col["time"][:] = time
     col["support_tilt_command"][:] = profile.support_tilt[:t]
     col["support_translation_command"][:] = profile.support_translation[:t]
-    q = [col[f"{joint}_angle"] for joint in chain.joint_names]
-    # Link angles in space: the support tilt plus the running sum of the
-    # joint angles below (the same additions, in the same order, as
-    # ``tilt + cumsum(q)``); a (T, N) view of consecutive rows.
-    first = names.index(f"{chain.links[0].name}_angle_space")
-    angles = block[first : first + n].T
-    running = np.zeros(t)
-    for j in range(n):
-        np.add(running, q[j], out=running)
-        np.add(tilt, running, out=angles[:, j])
-    kin = chain_kinematics(chain, trans, angles)
-    com_x, com_z = col["com_x"], col["com_z"]
-    com_x[:] = kin.body_com_x  # relative to the ankle axis already (eq. 9)
-    com_z[:] = kin.body_com_z
-    np.arctan2(com_x, com_z, out=col["com_angle"])
-    col["cop_x"][:] = _cop(ft, q[0], chain.ankle_height)
-    # True values beside the estimates.
-    truth = _true_disturbances(model, time, tilt, angles, kin, push_force, push_height, push_body)
-    for j, joint in enumerate(chain.joint_names):
-        for name in ESTIMATES:
-            col[f"{joint}_true_{name}"][:] = truth[name][:, j]
+    row = {name: i for i, name in enumerate(names)}
+    joints = chain.joint_names
+    rows = DerivedRows(
+        tilt=row["support_tilt"],
+        translation=row["support_translation"],
+        joint=np.array([row[f"{j}_angle"] for j in joints], dtype=np.int64),
+        link_space=np.array([row[f"{lk.name}_angle_space"] for lk in chain.links], dtype=np.int64),
+        com_x=row["com_x"],
+        com_z=row["com_z"],
+        com_angle=row["com_angle"],
+        cop_x=row["cop_x"],
+        truth=np.array(
+            [[row[f"{j}_true_{name}"] for j in joints] for name in ESTIMATES], dtype=np.int64
+        ),
+    )
+    link_of_body = {int(b): i for i, b in enumerate(model.body_ids)}
+    push_link = np.array([link_of_body[int(b)] for b in push_body], dtype=np.int64)
+    derive_columns(
+        block,
+        rows,
+        chain.links,
+        GRAVITY,
+        model.dt,
+        ft,
+        chain.ankle_height,
+        push_force,
+        push_height,
+        push_link,
+    )
+    for j, joint in enumerate(joints):
         if joint in profile.set_points:
             col[f"{joint}_set_point"][:] = set_point[:, j]
     if push_force.shape[1]:
@@ -517,67 +528,6 @@ def _column_names(chain: Chain, profile: StimulusProfile, pushes: bool) -> list[
     if pushes:
         names.append("push_force")
     return names
-
-
-def _cop(ft: Array, ankle: Array, ankle_height: float) -> Array:
-    """Centre of pressure along the support, from the ankle force/torque, m.
-
-    ``ft`` holds the force (x, z) and torque (y) the feet exert on the lowest
-    link, in that link's frame. Rotated into the support frame, the ground
-    reaction balances them about the ankle: ``x_c = -(T_y + d F_x) / F_z``,
-    with ``d`` the ankle height above the sole (foot mass neglected).
-    """
-    c, s = np.cos(ankle), np.sin(ankle)
-    fx = c * ft[:, 0] + s * ft[:, 1]
-    fz = -s * ft[:, 0] + c * ft[:, 1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cop = -(ft[:, 2] + ankle_height * fx) / fz
-    out: Array = np.where(np.abs(fz) > 1e-9, cop, np.nan)
-    return out
-
-
-def _true_disturbances(
-    model: BodyModel,
-    time: Array,
-    tilt: Array,
-    angles: Array,
-    kin: Any,
-    push_force: Array,
-    push_height: Array,
-    push_body: NDArray[np.int64],
-) -> dict[str, Array]:
-    """True value of each estimate per module, (T, N), from the true kinematics.
-
-    tilt: the supporting link's space angle (rad); gravity: ``m^UP g CoM_x``;
-    acceleration: the torque of the joint's own linear acceleration (eq. 13);
-    contact: the torque of the push forces about the joint (N m).
-    """
-    from declab.dec import kernels
-    from declab.units import GRAVITY
-
-    # The controller's kernels (eqs. 8, 13), applied element-wise to (T, N) arrays.
-    gravity_torque: Any = kernels.gravity_torque
-    inertial_torque: Any = kernels.inertial_torque
-
-    t, n = angles.shape
-    support_angle = np.column_stack([tilt, angles[:, :-1]]) if n > 1 else tilt[:, None]
-    grav = gravity_torque(kin.m_up[None, :], kin.com_x, GRAVITY)
-    if t >= 3:
-        dt = float(time[1] - time[0])
-        ax = np.gradient(np.gradient(kin.joint_x, dt, axis=0), dt, axis=0)
-        az = np.gradient(np.gradient(kin.joint_z, dt, axis=0), dt, axis=0)
-    else:
-        ax = az = np.zeros((t, n))
-    acc = inertial_torque(kin.m_up[None, :], kin.com_x, kin.com_z, ax, az)
-    contact = np.zeros((t, n))
-    link_of_body = {int(b): i for i, b in enumerate(model.body_ids)}
-    for p, b in enumerate(push_body):
-        li = link_of_body[int(b)]
-        # A horizontal force F_x at height z has the moment (z - z_joint) F_x.
-        pz = kin.joint_z[:, li] + push_height[p] * np.cos(angles[:, li])
-        for j in range(li + 1):
-            contact[:, j] += (pz - kin.joint_z[:, j]) * push_force[:, p]
-    return {"tilt": support_angle, "gravity": grav, "acceleration": acc, "contact": contact}
 
 
 def _describe_chain(chain: Chain) -> dict[str, Any]:

@@ -2,8 +2,9 @@
 
 Given the support translation and every link's space angle over time, compute
 joint positions, link COMs and the body COM, with the same formulas the
-controller uses (eq. 9), element-wise on arrays of shape (T,). Used to derive
-the recorded "true" values beside each estimate; never in the step loop.
+controller uses (eq. 9), element-wise on arrays of shape (T,): the readable,
+vectorised form. A trial's table gets the same quantities from one compiled
+pass (:mod:`declab.derived`); the tests hold the two together.
 """
 
 from __future__ import annotations

@@ -21,6 +21,7 @@ import numpy as np
 
 __all__ = [
     "com_above",
+    "com_above_unit",
     "com_angle_rate",
     "contact_torque",
     "deadzone",
@@ -34,6 +35,7 @@ __all__ = [
     "lowpass_coefficient",
     "passive_torque",
     "self_acceleration",
+    "sources_tag",
     "specific_force_to_world",
 ]
 
@@ -67,6 +69,23 @@ def jitable_inline(func: F) -> F:
     return func
 
 
+def sources_tag(*modules: Any) -> int:
+    """A nonzero 63-bit hash of the source files of ``modules``.
+
+    Numba's disk cache keys a compiled function on its own file and bytecode
+    and on its closure values, not on the files of the functions it calls: a
+    compiled function that calls these kernels takes this tag as a closure
+    value, so editing a kernel recompiles it instead of loading stale code.
+    """
+    import hashlib
+    from pathlib import Path
+
+    h = hashlib.sha256()
+    for module in modules:
+        h.update(Path(str(module.__file__)).read_bytes())
+    return int.from_bytes(h.digest()[:8], "little") >> 1 | 1
+
+
 # ---------------------------------------------------------------- processing
 @jitable
 def deadzone(x: float, threshold: float) -> float:
@@ -75,11 +94,10 @@ def deadzone(x: float, threshold: float) -> float:
     The paper's thresholds (Sec. III) keep sub-threshold sensor noise out of
     the control; a shifted dead zone keeps the estimate continuous.
     """
-    if x > threshold:
-        return x - threshold
-    if x < -threshold:
-        return x + threshold
-    return 0.0
+    # max + min instead of branches: noisy signals near a threshold would
+    # make the branches unpredictable (this form is 10-15 % of the compiled
+    # step); for threshold >= 0 it is the same function, exactly.
+    return max(x - threshold, 0.0) + min(x + threshold, 0.0)
 
 
 @jitable
@@ -149,12 +167,43 @@ def com_above(
     Returns:
         ``(m_up, cx, cz, cdx, cdz)``.
     """
-    s, c = np.sin(angle), np.cos(angle)
+    return com_above_unit(
+        m,
+        length,
+        h,
+        np.sin(angle),
+        np.cos(angle),
+        omega,
+        m_up_next,
+        cx_next,
+        cz_next,
+        cdx_next,
+        cdz_next,
+    )
+
+
+@jitable
+def com_above_unit(
+    m: float,
+    length: float,
+    h: float,
+    s: float,
+    c: float,
+    omega: float,
+    m_up_next: float,
+    cx_next: float,
+    cz_next: float,
+    cdx_next: float,
+    cdz_next: float,
+) -> tuple[float, float, float, float, float]:
+    """:func:`com_above` (eq. 9) given the link's unit vector ``u(a) = (s, c)``
+    instead of its angle, for callers that need ``sin a`` and ``cos a`` too."""
     m_up = m + m_up_next
-    cx = (m * h * s + m_up_next * (length * s + cx_next)) / m_up
-    cz = (m * h * c + m_up_next * (length * c + cz_next)) / m_up
-    cdx = (m * h * c * omega + m_up_next * (length * c * omega + cdx_next)) / m_up
-    cdz = (-m * h * s * omega + m_up_next * (-length * s * omega + cdz_next)) / m_up
+    per_m = 1.0 / m_up  # one quotient instead of four
+    cx = (m * h * s + m_up_next * (length * s + cx_next)) * per_m
+    cz = (m * h * c + m_up_next * (length * c + cz_next)) * per_m
+    cdx = (m * h * c * omega + m_up_next * (length * c * omega + cdx_next)) * per_m
+    cdz = (-m * h * s * omega + m_up_next * (-length * s * omega + cdz_next)) * per_m
     return m_up, cx, cz, cdx, cdz
 
 

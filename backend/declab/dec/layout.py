@@ -5,7 +5,8 @@ same code runs interpreted and compiled without per-step allocation:
 
 * ``P`` (N, NP): static parameters per module (absolute SI values).
 * ``S`` (N, NS): persistent state per module (integrators, filters).
-* ``B`` (N, NCH, LB): delay ring buffers per module and channel.
+* ``B`` (N, LB, NCH): delay ring buffers per module (a step's channels
+  side by side, so that writing them touches one cache line).
 * ``W`` (N, NW): per-step scratch (down-channelled signals).
 * ``R`` (N, NR): per-step outputs to record (torque parts, estimates).
 * sensor vector (NSENS0 + 3N,): raw sensor values in the order below.

@@ -98,7 +98,9 @@ class ControllerArrays:
         n = P.shape[0]
         longest = int(max(P[:, P_DSERVO].max(), P[:, P_DEL : P_DEL + 4].max()))
         self.S = np.zeros((n, NS))
-        self.B = np.zeros((n, NCH, longest + 1))
+        # Ring buffers longer than the longest delay, a power of two long so
+        # that the ring index is a bit mask, not an integer division.
+        self.B = np.zeros((n, 1 << longest.bit_length(), NCH))
         self.W = np.zeros((n, NW))
         self.R = np.zeros((n, NR))
 
@@ -158,7 +160,7 @@ class DecModule:
         out = module_down(
             j,
             self.k,
-            self.dt,
+            1.0 / self.dt,
             a.P,
             a.S,
             a.W,
@@ -190,7 +192,9 @@ class DecModule:
         q_sum, qd_sum = module_up(
             j,
             self.k,
+            self.k & (a.B.shape[1] - 1),
             self.dt,
+            1.0 / self.dt,
             self.g,
             a.P,
             a.S,

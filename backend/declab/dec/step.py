@@ -119,22 +119,19 @@ E_TILT, E_GRAVITY, E_ACCEL, E_CONTACT = 0, 1, 2, 3
 def _delayed(B: Array, j: int, ch: int, wpos: int, steps: float) -> float:
     """Channel ``ch`` of module ``j`` as written ``steps`` control steps ago.
 
-    ``0 <= steps < B.shape[2]`` (the buffer is one longer than the longest
-    delay), so one conditional wrap is the ring index ``(wpos - steps) mod
-    length``, without an integer division (the compiled step's costliest
-    instruction, seven times per module).
+    ``0 <= steps < B.shape[1]``, a power of two (:class:`~declab.dec.module.
+    ControllerArrays`), so the ring index ``(wpos - steps) mod length`` is a
+    bit mask: no integer division (the compiled step's costliest
+    instruction) and no branch.
     """
-    i = wpos - int(steps)
-    if i < 0:
-        i += B.shape[2]
-    return B[j, ch, i]
+    return B[j, (wpos - int(steps)) & (B.shape[1] - 1), ch]
 
 
 @jitable_inline
 def module_down(
     j: int,
     k: int,
-    dt: float,
+    rate: float,
     P: Array,
     S: Array,
     W: Array,
@@ -152,6 +149,8 @@ def module_down(
     """Module ``j``'s part of the pass down (Table I inputs from the module above).
 
     Args:
+        rate: ``1 / dt``, the control rate, 1/s (a product is cheaper than a
+            quotient in the compiled step).
         a_sp, w_sp: This module's link angle in space and its rate, rad, rad/s:
             the vestibular head signals for the top module, else the
             down-channelled ``alpha^SPACE-DOWN`` from the module above.
@@ -168,7 +167,7 @@ def module_down(
     # Link angular acceleration (port a^ang): filtered backward difference.
     if k == 0:
         S[j, S_W_PREV] = w_sp
-    S[j, S_ALPHA] = lowpass(S[j, S_ALPHA], (w_sp - S[j, S_W_PREV]) / dt, P[j, P_DERIV_A])
+    S[j, S_ALPHA] = lowpass(S[j, S_ALPHA], (w_sp - S[j, S_W_PREV]) * rate, P[j, P_DERIV_A])
     S[j, S_W_PREV] = w_sp
     m_up, cx, cz, cdx, cdz = com_above(  # eq. (9)
         P[j, P_M], P[j, P_L], P[j, P_H], a_sp, w_sp, m_next, cx_next, cz_next, cdx_next, cdz_next
@@ -204,7 +203,9 @@ def module_down(
 def module_up(
     j: int,
     k: int,
+    wpos: int,
     dt: float,
+    rate: float,
     g: float,
     P: Array,
     S: Array,
@@ -223,6 +224,9 @@ def module_up(
     """Module ``j``'s part of the pass up: its four estimates and its servo.
 
     Args:
+        wpos: The ring buffers' write position, ``k mod B.shape[1]`` (the
+            same for every module, so the chain computes it once).
+        dt, rate: The control period, s, and its inverse, 1/s.
         alpha_sup, omega_sup: The support's (lowest link's) space angle and
             rate from vestibular down-channelling, eqs. (4), (6).
         q_below, qd_below: Sum of the joint angles/rates below this joint: the
@@ -241,6 +245,7 @@ def module_up(
     qd_sum = qd_below + qd
     m_up, cx, cz = W[j, W_MUP], W[j, W_CX], W[j, W_CZ]
     mgh = P[j, P_MGH]
+    per_mgh = 1.0 / mgh  # angle equivalents: torque / (m g h), eq. (8)
     target = int(P[j, P_TARGET])
 
     # Controlled variable relative to the support (proprioceptive part).
@@ -268,7 +273,8 @@ def module_up(
     tau_g = gravity_torque(m_up, cx, g)
     e_g = 0.0
     if P[j, P_EN + E_GRAVITY] > 0.5:
-        e_g = sp + P[j, P_GAIN + E_GRAVITY] * deadzone(tau_g / mgh - sp, P[j, P_THR + E_GRAVITY])
+        unpredicted = tau_g * per_mgh - sp
+        e_g = sp + P[j, P_GAIN + E_GRAVITY] * deadzone(unpredicted, P[j, P_THR + E_GRAVITY])
     S[j, S_LP_G] = lowpass(S[j, S_LP_G], e_g, P[j, P_LPA + E_GRAVITY])
 
     # (III) linear acceleration of this joint: vestibular minus self-produced
@@ -276,7 +282,7 @@ def module_up(
     tau_acc = inertial_torque(m_up, cx, cz, ax_v - W[j, W_ASX], az_v - W[j, W_ASZ])
     e_a = 0.0
     if P[j, P_EN + E_ACCEL] > 0.5:
-        e_a = P[j, P_GAIN + E_ACCEL] * deadzone(tau_acc / mgh, P[j, P_THR + E_ACCEL])
+        e_a = P[j, P_GAIN + E_ACCEL] * deadzone(tau_acc * per_mgh, P[j, P_THR + E_ACCEL])
     S[j, S_LP_A] = lowpass(S[j, S_LP_A], e_a, P[j, P_LPA + E_ACCEL])
 
     # (IV) contact force: rate of angular momentum above the joint (eq. 17)
@@ -284,13 +290,13 @@ def module_up(
     h_mom = W[j, W_JUP] * W[j, W_WSP]
     if k == 0:
         S[j, S_H_PREV] = h_mom
-    S[j, S_TAU_A] = lowpass(S[j, S_TAU_A], (h_mom - S[j, S_H_PREV]) / dt, P[j, P_DERIV_A])
+    S[j, S_TAU_A] = lowpass(S[j, S_TAU_A], (h_mom - S[j, S_H_PREV]) * rate, P[j, P_DERIV_A])
     S[j, S_H_PREV] = h_mom
     tau_p = passive_torque(P[j, P_KPAS], P[j, P_DPAS], q, qd)
     tau_ext = contact_torque(S[j, S_TAU_A], W[j, W_TAU], tau_p, tau_g, tau_acc)
     e_c = 0.0
     if P[j, P_EN + E_CONTACT] > 0.5:
-        e_c = P[j, P_GAIN + E_CONTACT] * deadzone(tau_ext / mgh, P[j, P_THR + E_CONTACT])
+        e_c = P[j, P_GAIN + E_CONTACT] * deadzone(tau_ext * per_mgh, P[j, P_THR + E_CONTACT])
     S[j, S_LP_C] = lowpass(S[j, S_LP_C], e_c, P[j, P_LPA + E_CONTACT])
 
     # The estimates as this module sees them (processed, before their delays).
@@ -300,14 +306,13 @@ def module_up(
     R[j, R_EST_CONTACT] = S[j, S_LP_C] * mgh
 
     # Exact transport delays: ring buffers of whole control steps.
-    wpos = k % B.shape[2]
-    B[j, CH_Y, wpos] = y
-    B[j, CH_YD, wpos] = yd
-    B[j, CH_TX, wpos] = S[j, S_TILT_X]
-    B[j, CH_TV, wpos] = S[j, S_TILT_V]
-    B[j, CH_G, wpos] = S[j, S_LP_G]
-    B[j, CH_A, wpos] = S[j, S_LP_A]
-    B[j, CH_C, wpos] = S[j, S_LP_C]
+    B[j, wpos, CH_Y] = y
+    B[j, wpos, CH_YD] = yd
+    B[j, wpos, CH_TX] = S[j, S_TILT_X]
+    B[j, wpos, CH_TV] = S[j, S_TILT_V]
+    B[j, wpos, CH_G] = S[j, S_LP_G]
+    B[j, wpos, CH_A] = S[j, S_LP_A]
+    B[j, wpos, CH_C] = S[j, S_LP_C]
     y_d = _delayed(B, j, CH_Y, wpos, P[j, P_DSERVO])
     yd_d = _delayed(B, j, CH_YD, wpos, P[j, P_DSERVO])
     tx_d = use_tilt * _delayed(B, j, CH_TX, wpos, P[j, P_DEL + E_TILT])
@@ -382,11 +387,13 @@ def chain_step(
         sp, spd: Voluntary set point per module (rad) and its rate, (N,).
     """
     n = P.shape[0]
+    rate = 1.0 / dt
+    wpos = k & (B.shape[1] - 1)  # k mod the buffers' power-of-two length
     a_sp, w_sp, ax_v, az_v = read_sensors(g, sens, noise, W)
     m_up, cx, cz, cdx, cdz, jc, asx, asz = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     for j in range(n - 1, -1, -1):
         a_sp, w_sp, m_up, cx, cz, cdx, cdz, jc, asx, asz = module_down(
-            j, k, dt, P, S, W, a_sp, w_sp, m_up, cx, cz, cdx, cdz, jc, asx, asz
+            j, k, rate, P, S, W, a_sp, w_sp, m_up, cx, cz, cdx, cdz, jc, asx, asz
         )
     alpha_sup, omega_sup = a_sp, w_sp  # eq. (6): the support in space
     q_sum, qd_sum = 0.0, 0.0
@@ -394,7 +401,9 @@ def chain_step(
         q_sum, qd_sum = module_up(
             j,
             k,
+            wpos,
             dt,
+            rate,
             g,
             P,
             S,
