@@ -97,6 +97,15 @@ def test_correlated_noise_and_short_trials_agree(duration: float) -> None:
     assert trials["fast"].data.notna().all().all()
 
 
+def test_progress_reports_every_percent_but_not_too_often() -> None:
+    assert fastloop.progress_interval(300_000) == 3000  # 100 reports
+    assert fastloop.progress_interval(60_000) == fastloop.PROGRESS_MIN_STEPS  # 60
+    assert fastloop.progress_interval(300) == 300  # one report at the end
+    seen: list[float] = []
+    simulate(n_link(1), DecChain(n_link(1)), None, 3.0, progress=seen.append)
+    assert seen == [1 / 3, 2 / 3, 1.0, 1.0]  # every 1000 steps, and the end
+
+
 def test_a_fall_ends_both_loops_at_the_same_step() -> None:
     chain = n_link(6)
     stim = Push(900.0, 0.3, 0.5, "head", 0.1)
@@ -117,15 +126,14 @@ def test_slower_control_rate_and_progress_reports_agree() -> None:
             chain,
             DecChain(chain, dt=0.003),
             SupportTiltSine(deg(2), 0.5),
-            1.0,
+            2.5,
             noise=NOISE,
             seed=1,
             progress=seen[engine].append,
             engine=engine,  # type: ignore[arg-type]
         )
     _assert_same_table(trials["fast"], trials["reference"])
-    assert seen["fast"] == seen["reference"]
-    assert seen["fast"][-1] == 1.0 and len(seen["fast"]) >= 100
+    assert seen["fast"] == seen["reference"] == [0.4, 0.8, 1.0]  # every 1000 steps, the end
 
 
 def _setup(chain, steps: int, push_force: np.ndarray) -> LoopSetup:  # type: ignore[no-untyped-def]

@@ -209,9 +209,10 @@ def test_live_snapshots_follow_the_trial_without_changing_it(engine: str) -> Non
     watched = simulate(chain, ctl, stim, 2.0, engine=engine, live=poses.append)  # type: ignore[arg-type]
     plain = simulate(chain, DecChain(chain, fast=engine == "fast"), stim, 2.0, engine=engine)  # type: ignore[arg-type]
     assert watched.data.equals(plain.data)
-    assert len(poses) >= 99
+    assert len(poses) == 3  # every 1000 steps, and the end (progress_interval)
+    assert [p["time"] for p in poses] == pytest.approx([1.0, 2.0, 2.0])
     d = watched.data.set_index("time")
-    for pose in poses[::20]:
+    for pose in poses:
         row = d.iloc[(np.abs(d.index - pose["time"])).argmin()]
         assert pose["support_tilt"] == pytest.approx(row.support_tilt, abs=1e-3)
         assert set(pose) >= {"support_translation", "ankle_angle", "knee_angle", "hip_angle"}

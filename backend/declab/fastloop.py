@@ -5,8 +5,9 @@ than MuJoCo's stepping itself. A Python loop around ``mj_step1``/``mj_step2``
 pays the interpreter on every physics step; here the whole per-step work (read
 the sensors, run the controller, drive the support, apply pushes, record) is
 one numba ``cfunc`` that MuJoCo calls inside ``mj_step`` (``mjcb_control``),
-and Python only calls ``mj_step(m, d, nstep)`` once per chunk of about 1 % of
-the trial (for the progress callback and to stop early after a fall).
+and Python only calls ``mj_step(m, d, nstep)`` once per chunk (1 % of the
+trial, at least :data:`PROGRESS_MIN_STEPS` steps: for the progress callback
+and to stop early after a fall).
 
 One source for the math. The callback runs the very functions the reference
 loop runs: the controller's :func:`~declab.dec.step.chain_step` and
@@ -85,12 +86,14 @@ from declab.dec.step import chain_step, finish_step
 from declab.sensors import NoiseGenerator, noise_step
 
 __all__ = [
+    "PROGRESS_MIN_STEPS",
     "FastLoopUnavailableError",
     "LoopSetup",
     "Recording",
     "StructLayout",
     "apply_pushes",
     "layout",
+    "progress_interval",
     "run_fast",
     "support_force",
     "unavailable_reason",
@@ -146,6 +149,19 @@ NFLOAT = 5
 DATA_FIELDS = ("qvel", "xfrc_applied", "userdata", "sensordata", "xmat", "xipos", "M")
 _SCAN_CHUNK = 64  # words per read; at least this many pointer fields follow M
 _SCAN_LIMIT = 1 << 22  # bytes: give up beyond (mjData is ~0.2 MB in MuJoCo 4)
+
+
+#: The fewest physics steps between two progress reports (see
+#: :func:`progress_interval`).
+PROGRESS_MIN_STEPS = 1000
+
+
+def progress_interval(steps: int) -> int:
+    """Physics steps between progress reports of a ``steps``-step trial: 1 %
+    of the trial, but at least :data:`PROGRESS_MIN_STEPS` (the fast loop
+    returns to Python at each report, about 5 us each time: at 1 % of a 10 s
+    trial that was 3 % of MuJoCo's stepping time)."""
+    return max(1, min(steps, max(steps // 100, PROGRESS_MIN_STEPS)))
 
 
 class FastLoopUnavailableError(RuntimeError):
@@ -803,7 +819,7 @@ def run_fast(s: LoopSetup, progress: Progress | None = None) -> tuple[int, int]:
         raise FastLoopUnavailableError(reason)
     ctx, keep, stage = _context(s)
     userdata = d.userdata.view(np.int64)
-    report = max(1, s.steps // 100)
+    report = progress_interval(s.steps)
     done = 0
     ft_index = s.ft_index
     warning_stats = [(int(w), d.warning[w]) for w in _DIVERGED]  # live views

@@ -17,8 +17,9 @@ Two engines run exactly this, with the same functions for the math:
   compiled, as the controller's ``fast`` flag says); the tests' oracle.
 * ``"fast"`` (:mod:`declab.fastloop`): the compiled controller installed as
   MuJoCo's control callback, which MuJoCo calls at that same point inside
-  ``mj_step``; Python steps in chunks of 1 % of the trial. The default
-  (``"auto"``) when the controller is compiled and the loop is available.
+  ``mj_step``; Python steps in chunks of 1 % of the trial (at least 1000
+  steps). The default (``"auto"``) when the controller is compiled and the
+  loop is available.
 
 Everything is preallocated (no per-step allocation of arrays); the recorded
 table is built once at the end, by the same function for both engines: the
@@ -63,6 +64,7 @@ from declab.fastloop import (
     LoopSetup,
     Recording,
     apply_pushes,
+    progress_interval,
     run_fast,
     unavailable_reason,
 )
@@ -110,7 +112,9 @@ def simulate(
         noise: Sensor noise (default: none).
         fall_angle: A link's space angle beyond this ends the trial as
             ``fell``, rad.
-        progress: Called with the completed fraction about every 1 %;
+        progress: Called with the completed fraction every 1 % of the trial
+            or every 1000 physics steps, whichever is longer
+            (:func:`~declab.fastloop.progress_interval`), and at the end;
             exceptions it raises (e.g. a cancellation) propagate.
         metadata: Extra entries for the trial's metadata (e.g. the spec).
         live: Called with a snapshot of the body's pose at each progress
@@ -336,7 +340,7 @@ def _reference_loop(s: LoopSetup, progress: Progress | None) -> tuple[int, int]:
     noise = s.noise.table((steps + every - 1) // every)  # the rows the fast loop draws
     pushes = s.push_body.size > 0
     status, last = STATUS_OK, steps
-    report = max(1, steps // 100)
+    report = progress_interval(steps)
 
     for k in range(steps):
         mujoco.mj_step1(m, d)

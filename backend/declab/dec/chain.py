@@ -46,6 +46,15 @@ def upright_mgh(chain: Chain, g: float = GRAVITY) -> Array:
     return out
 
 
+def _plain(params: Any) -> Any:
+    """A parameter dataclass as nested dicts (as ``dataclasses.asdict``, without
+    its deep copies: the fields are numbers, flags and enums; a trial's
+    metadata spent half a millisecond in ``asdict``)."""
+    if hasattr(params, "__dataclass_fields__"):
+        return {name: _plain(getattr(params, name)) for name in params.__dataclass_fields__}
+    return params
+
+
 _FAST: tuple[Callable[..., Any], Callable[..., Any]] | None = None
 
 
@@ -192,11 +201,9 @@ class DecChain:
 
     def describe(self) -> dict[str, Any]:
         """JSON-friendly parameters of every module (SI, gains normalised by mgh)."""
-        from dataclasses import asdict
-
         out: dict[str, Any] = {}
         for m, mgh in zip(self.modules, self.mgh, strict=True):
-            d = asdict(m.params)
+            d = _plain(m.params)
             d["target"] = m.params.target.name.lower()
             d["mgh"] = float(mgh)
             out[m.joint] = d
