@@ -11,7 +11,12 @@ import pytest
 from declab.body import humanoid, n_link
 from declab.body.anthropometry import Chain
 from declab.body.kinematics import chain_kinematics
-from declab.derived import DerivedRows, derive_columns, second_derivative
+from declab.derived import (
+    DerivedRows,
+    derive_columns,
+    finish_second_derivative,
+    roll_second_derivative,
+)
 from declab.units import GRAVITY
 
 DT = 0.001
@@ -137,10 +142,19 @@ def test_static_lean_analytic() -> None:
     np.testing.assert_allclose(block[rows.cop_x], h * math.sin(lean), rtol=1e-12)
 
 
-def test_second_derivative_of_a_parabola() -> None:
-    t = np.arange(20) * 0.01
-    f = 3.0 * t**2 - t
-    out = np.empty_like(f)
-    second_derivative(f, 0.01, out)
-    np.testing.assert_allclose(out[2:-2], 6.0, rtol=1e-9)
-    np.testing.assert_allclose(out, np.gradient(np.gradient(f, 0.01), 0.01), rtol=1e-12)
+@pytest.mark.parametrize("size", [3, 4, 20])
+def test_rolling_second_derivative_is_numpys_gradient_twice(size: int) -> None:
+    t = np.arange(size) * 0.01
+    f = 3.0 * t**2 - t + 0.5 * np.sin(7 * t)
+    h, out = np.zeros(4), np.zeros(size)
+    for k in range(size):
+        value = roll_second_derivative(h, k, float(f[k]), 0.01)
+        if k >= 2:
+            out[k - 2] = value
+    out[-2], out[-1] = finish_second_derivative(h, 0.01)
+    np.testing.assert_array_equal(out, np.gradient(np.gradient(f, 0.01), 0.01))
+    if size > 4:  # a parabola's second derivative, inside
+        p = 3.0 * t**2 - t
+        h = np.zeros(4)
+        inner = [roll_second_derivative(h, k, float(p[k]), 0.01) for k in range(size)][4:]
+        np.testing.assert_allclose(inner, 6.0, rtol=1e-9)

@@ -39,7 +39,7 @@ from declab.dec.kernels import (
 )
 from declab.dec.params import ESTIMATES
 
-__all__ = ["DerivedRows", "derive_columns", "second_derivative"]
+__all__ = ["DerivedRows", "derive_columns", "finish_second_derivative", "roll_second_derivative"]
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -79,31 +79,37 @@ class DerivedRows:
 
 
 @jitable
-def _gradient_at(f: Array, i: int, dt: float) -> float:
-    """``np.gradient(f, dt)[i]``: central difference inside, one-sided at the ends."""
-    t = f.shape[0]
-    if i == 0:
-        return (f[1] - f[0]) / dt
-    if i == t - 1:
-        return (f[t - 1] - f[t - 2]) / dt
-    return (f[i + 1] - f[i - 1]) / (2.0 * dt)
+def roll_second_derivative(h: Array, k: int, x: float, dt: float) -> float:
+    """Feed sample ``k`` (value ``x``) of a signal sampled every ``dt`` s;
+    returns its second derivative at sample ``k - 2`` (0 before ``k = 2``).
+
+    The same numbers as ``np.gradient`` applied twice (central differences
+    inside, one-sided at the ends), one sample at a time: the first
+    derivative at ``k - 1`` follows from samples ``k - 2 .. k``, the second at
+    ``k - 2`` from first derivatives at ``k - 3 .. k - 1``. ``h`` (4,) is the
+    state: samples ``k - 2``, ``k - 1`` and first derivatives at ``k - 3``,
+    ``k - 2``. The last two samples come from :func:`finish_second_derivative`.
+    """
+    if k == 0:
+        h[1] = x
+        return 0.0
+    g = (x - h[1]) / dt if k == 1 else (x - h[0]) / (2.0 * dt)  # at k - 1
+    out = 0.0
+    if k == 2:
+        out = (g - h[3]) / dt  # at 0: one-sided
+    elif k > 2:
+        out = (g - h[2]) / (2.0 * dt)
+    h[0], h[1] = h[1], x
+    h[2], h[3] = h[3], g
+    return out
 
 
 @jitable
-def second_derivative(f: Array, dt: float, out: Array) -> None:
-    """``out = d^2 f / dt^2`` as ``np.gradient`` applied twice, in one pass
-    (the first derivative at i - 1, i, i + 1 rolls along), ``f.size >= 3``."""
-    t = f.shape[0]
-    prev, cur = 0.0, _gradient_at(f, 0, dt)
-    for i in range(t):
-        nxt = _gradient_at(f, i + 1, dt) if i + 1 < t else 0.0
-        if i == 0:
-            out[i] = (nxt - cur) / dt
-        elif i == t - 1:
-            out[i] = (cur - prev) / dt
-        else:
-            out[i] = (nxt - prev) / (2.0 * dt)
-        prev, cur = cur, nxt
+def finish_second_derivative(h: Array, dt: float) -> tuple[float, float]:
+    """The second derivative at the last two samples ``T - 2``, ``T - 1``
+    (after :func:`roll_second_derivative` saw all ``T >= 3`` samples)."""
+    g_last = (h[1] - h[0]) / dt  # one-sided first derivative at T - 1
+    return (g_last - h[2]) / (2.0 * dt), (g_last - h[3]) / dt
 
 
 @jitable
@@ -125,13 +131,10 @@ def _derive(
     push_force: Array,
     push_height: Array,
     push_link: IntArray,
-    kin: Array,
 ) -> None:
     """The compiled pass behind :func:`derive_columns` (same arguments, with
-    the rows unpacked; ``com_rows`` = com_x, com_z, com_angle, cop_x;
-    ``kin`` (4, N, T) scratch: joint x, z and COM-above x, z)."""
+    the rows unpacked; ``com_rows`` = com_x, com_z, com_angle, cop_x)."""
     n, t = mass.shape[0], block.shape[1]
-    jx, jz, cx, cz = kin[0], kin[1], kin[2], kin[3]
     # Samples are processed in chunks of CHUNK: each chunk's rows are copied
     # into the small array ``loc`` (local row r is block row ``rows[r]``),
     # worked on there and copied back, so that memory is only ever read and
@@ -151,9 +154,14 @@ def _derive(
     for c in range(4):
         rows[c0 + c] = com_rows[c]
     loc = np.empty((nloc, CHUNK))
-    lk = np.empty((4, n, CHUNK))
     sin, cos = np.zeros(n), np.zeros(n)
     m_up = np.zeros(n)
+    jz = np.zeros(n)  # this sample's joint heights
+    ax_back = np.zeros(n)  # horizontal joint accelerations, sample k - 2
+    # The acceleration truth needs every joint's second derivative in time: a
+    # rolling state per joint and axis, and the COM above it two samples back.
+    hx, hz = np.zeros((n, 4)), np.zeros((n, 4))
+    com_back = np.zeros((n, 3, 2))  # COM (x, z) at samples k - 2, k - 1, k
     for first in range(0, t, CHUNK):
         size = min(CHUNK, t - first)
         for r in range(s0):
@@ -163,12 +171,14 @@ def _derive(
             tilt = loc[0, i]
             running = 0.0
             x, z = loc[1, i], 0.0
+            k = first + i
             for j in range(n):  # link angles in space (eq. 4), joint positions
                 running += loc[j0 + j, i]
                 angle = tilt + running
                 loc[s0 + j, i] = angle
                 sin[j], cos[j] = np.sin(angle), np.cos(angle)
-                lk[0, j, i], lk[1, j, i] = x, z
+                jz[j] = z
+                ax_back[j] = roll_second_derivative(hx[j], k, x, dt)
                 x += length[j] * sin[j]
                 z += length[j] * cos[j]
             mu, px, pz = 0.0, 0.0, 0.0
@@ -176,7 +186,19 @@ def _derive(
                 mu, px, pz, _, _ = com_above_unit(
                     mass[j], length[j], com[j], sin[j], cos[j], 0.0, mu, px, pz, 0.0, 0.0
                 )
-                m_up[j], lk[2, j, i], lk[3, j, i] = mu, px, pz
+                m_up[j] = mu
+                com_back[j, 0, 0], com_back[j, 0, 1] = com_back[j, 1, 0], com_back[j, 1, 1]
+                com_back[j, 1, 0], com_back[j, 1, 1] = com_back[j, 2, 0], com_back[j, 2, 1]
+                com_back[j, 2, 0], com_back[j, 2, 1] = px, pz
+                # The joints' own acceleration, as torque on the mass above
+                # (eq. 13), for sample k - 2.
+                az = roll_second_derivative(hz[j], k, jz[j], dt)
+                if k >= 2:
+                    acc = inertial_torque(mu, com_back[j, 0, 0], com_back[j, 0, 1], ax_back[j], az)
+                    if i >= 2:
+                        loc[t0 + 4 * j + T_ACCEL, i - 2] = acc
+                    else:  # in the chunk already written back
+                        block[truth_rows[T_ACCEL, j], k - 2] = acc
             loc[c0, i], loc[c0 + 1, i] = px, pz
             loc[c0 + 2, i] = np.arctan2(px, pz)
             # Centre of pressure: the ankle force/torque (lowest link's frame)
@@ -184,7 +206,6 @@ def _derive(
             # about the ankle, x_c = -(T_y + d F_x) / F_z (foot mass neglected).
             q0 = loc[j0, i]
             c, s = np.cos(q0), np.sin(q0)
-            k = first + i
             fx = c * ft[k, 0] + s * ft[k, 1]
             fz = -s * ft[k, 0] + c * ft[k, 1]
             cop = np.nan
@@ -194,33 +215,27 @@ def _derive(
             for j in range(n):
                 base = t0 + 4 * j
                 loc[base + T_TILT, i] = tilt if j == 0 else loc[s0 + j - 1, i]
-                loc[base + T_GRAVITY, i] = gravity_torque(m_up[j], lk[2, j, i], g)  # eq. (8)
-                loc[base + T_ACCEL, i] = 0.0  # below, from the whole trial
+                loc[base + T_GRAVITY, i] = gravity_torque(m_up[j], com_back[j, 2, 0], g)  # eq. (8)
+                loc[base + T_ACCEL, i] = 0.0  # two samples later (0 for trials under 3)
                 loc[base + T_CONTACT, i] = 0.0
             for p in range(push_link.shape[0]):
                 # A horizontal force F_x at height z has the moment
                 # (z - z_joint) F_x about every joint below its point.
                 li, f = push_link[p], push_force[k, p]
-                point_z = lk[1, li, i] + push_height[p] * cos[li]
+                point_z = jz[li] + push_height[p] * cos[li]
                 for j in range(li + 1):
-                    loc[t0 + 4 * j + T_CONTACT, i] += (point_z - lk[1, j, i]) * f
+                    loc[t0 + 4 * j + T_CONTACT, i] += (point_z - jz[j]) * f
         for r in range(s0, nloc):
             for i in range(size):
                 block[rows[r], first + i] = loc[r, i]
-        for a in range(4):
-            for j in range(n):
-                for i in range(size):
-                    kin[a, j, first + i] = lk[a, j, i]
-    # The joints' own linear acceleration, as torque on the mass above (eq. 13).
-    acc = truth_rows[T_ACCEL]
     if t < 3:
         return
-    ax, az = np.empty(t), np.empty(t)
-    for j in range(n):
-        second_derivative(jx[j], dt, ax)
-        second_derivative(jz[j], dt, az)
-        for i in range(t):
-            block[acc[j], i] = inertial_torque(m_up[j], cx[j, i], cz[j, i], ax[i], az[i])
+    for j in range(n):  # the last two samples' acceleration truth
+        ax1, ax2 = finish_second_derivative(hx[j], dt)
+        az1, az2 = finish_second_derivative(hz[j], dt)
+        row = truth_rows[T_ACCEL, j]
+        block[row, t - 2] = inertial_torque(m_up[j], com_back[j, 1, 0], com_back[j, 1, 1], ax1, az1)
+        block[row, t - 1] = inertial_torque(m_up[j], com_back[j, 2, 0], com_back[j, 2, 1], ax2, az2)
 
 
 _COMPILED: Callable[..., None] | None = None
@@ -277,7 +292,6 @@ def derive_columns(
             point's distance from its link's joint, m, (P,); push_link: its
             link's index in the chain, (P,).
     """
-    n, t = len(links), block.shape[1]
     _compiled()(
         block,
         rows.tilt,
@@ -296,5 +310,4 @@ def derive_columns(
         np.ascontiguousarray(push_force, dtype=np.float64),
         np.ascontiguousarray(push_height, dtype=np.float64),
         np.ascontiguousarray(push_link, dtype=np.int64),
-        np.empty((4, n, t)),
     )

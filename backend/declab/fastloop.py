@@ -111,22 +111,22 @@ MAGIC = 0x4445434C41420001
 # scalars
 X_MAGIC, X_DATA, X_K, X_STEPS, X_EVERY, X_N, X_NQ, X_NV, X_NU = range(9)
 X_NSENS, X_NNOISE, X_NPUSH, X_LB, X_NBODY, X_NSENSORDATA, X_NM = range(9, 16)
-X_STATUS, X_STOP, X_PENDING, X_NCOLS, X_NREC, X_NOISE_ON = range(16, 22)
+X_STATUS, X_STOP, X_PENDING, X_NCOLS, X_NREC, X_NOISE_ON, X_SP_STRIDE = range(16, 23)
 # addresses: mjData arrays
-A_QPOS, A_QVEL, A_CTRL, A_SENSORDATA, A_XFRC, A_M, A_XPOS, A_XMAT, A_XIPOS = range(22, 31)
+A_QPOS, A_QVEL, A_CTRL, A_SENSORDATA, A_XFRC, A_M, A_XPOS, A_XMAT, A_XIPOS = range(23, 32)
 # addresses: controller arrays and scratch
-A_P, A_S, A_B, A_W, A_R, A_SENS, A_Q, A_QD, A_TAU = range(31, 40)
+A_P, A_S, A_B, A_W, A_R, A_SENS, A_Q, A_QD, A_TAU = range(32, 41)
 # addresses: index maps (int64)
-A_SENS_INDEX, A_FT_INDEX, A_QADR, A_VADR, A_CADR = range(40, 45)
-A_SQ, A_SD, A_SCTRL, A_DIAG, A_PUSH_BODY = range(45, 50)
+A_SENS_INDEX, A_FT_INDEX, A_QADR, A_VADR, A_CADR = range(41, 46)
+A_SQ, A_SD, A_SCTRL, A_DIAG, A_PUSH_BODY = range(46, 51)
 # addresses: inputs over time and constants
-A_SP, A_SPD, A_DRV_POS, A_DRV_VEL, A_DRV_ACC, A_PUSH_F, A_PUSH_H, A_FLOAT = range(50, 58)
+A_SP, A_SPD, A_DRV_POS, A_DRV_VEL, A_DRV_ACC, A_PUSH_F, A_PUSH_H, A_FLOAT = range(51, 59)
 # addresses: the record (the table's block, the staging block and its rows,
 # the ankle force/torque)
-A_TABLE, A_STAGE, A_STAGE_ROWS, A_REC_FT = range(58, 62)
+A_TABLE, A_STAGE, A_STAGE_ROWS, A_REC_FT = range(59, 63)
 # addresses: the sensor noise generator (sensors.NoiseGenerator) and its row
-A_N_STATE, A_N_STD, A_N_COEF, A_N_VALUE, A_N_WHITE, A_N_ROW = range(62, 68)
-NCTX = 68
+A_N_STATE, A_N_STD, A_N_COEF, A_N_VALUE, A_N_WHITE, A_N_ROW = range(63, 69)
+NCTX = 69
 #: Steps per staging block: the callback records each step as one row of a
 #: small (STAGE, channels) block that stays in cache and copies it into the
 #: table's rows every STAGE steps. Written straight into the (columns, T)
@@ -473,8 +473,8 @@ if HAVE_NUMBA:
                 _f64(ctx, A_W, 0, (n, NW)),
                 sens,
                 nrow,
-                _f64(ctx, A_SP, k * n, (n,)),
-                _f64(ctx, A_SPD, k * n, (n,)),
+                _f64(ctx, A_SP, k * ctx[X_SP_STRIDE], (n,)),
+                _f64(ctx, A_SPD, k * ctx[X_SP_STRIDE], (n,)),
                 R,
             )
         q = _f64(ctx, A_Q, 0, (n,))
@@ -671,7 +671,8 @@ class LoopSetup:
         sensor_index: ``sensordata`` indices of the controller's sensor vector.
         ft_index: ``sensordata`` indices of the ankle force (x, z), torque (y).
         noise: The trial's sensor noise (fresh; drawn per control step).
-        set_point, set_rate: Voluntary set points (rad) and rates, (T, N).
+        set_point, set_rate: Voluntary set points (rad) and rates, (T, N),
+            or one row of zeros, (1, N), for a trial without voluntary movement.
         drive: The support's commanded profile.
         push_force: (T, P) N; push_height: (P,) m; push_body: (P,) body ids.
         rec: Where each step is recorded (written in place).
@@ -721,6 +722,9 @@ def _context(s: LoopSetup) -> tuple[IntArray, list[Any], Array]:
     ctx[X_NSENSORDATA], ctx[X_NM] = m.nsensordata, d.M.size
     ctx[X_STATUS], ctx[X_STOP], ctx[X_PENDING] = STATUS_OK, 0, -1
     ctx[X_NCOLS] = s.rec.table.shape[0]
+    if s.set_point.shape != s.set_rate.shape or s.set_point.shape[0] not in (1, s.steps):
+        raise ValueError("set points need one row per step, or a single row")
+    ctx[X_SP_STRIDE] = 0 if s.set_point.shape[0] == 1 else n
     if s.rec.table.shape[1] != s.steps:
         raise ValueError("the record's table must have one column per step")
     for slot, arr in (

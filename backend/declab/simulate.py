@@ -338,6 +338,7 @@ def _reference_loop(s: LoopSetup, progress: Progress | None) -> tuple[int, int]:
     R = controller.arrays.R
     rec, table = s.rec, s.rec.table
     noise = s.noise.table((steps + every - 1) // every)  # the rows the fast loop draws
+    voluntary = s.set_point.shape[0] > 1  # else one row of zeros
     pushes = s.push_body.size > 0
     status, last = STATUS_OK, steps
     report = progress_interval(steps)
@@ -350,7 +351,8 @@ def _reference_loop(s: LoopSetup, progress: Progress | None) -> tuple[int, int]:
         if k % every == 0:
             np.take(sensordata, s.sensor_index, out=sens)
             kc = k // every
-            controller.step(kc, sens, noise[kc], s.set_point[k], s.set_rate[k])
+            row = k if voluntary else 0
+            controller.step(kc, sens, noise[kc], s.set_point[row], s.set_rate[row])
         np.take(qpos, qadr, out=q)
         np.take(qvel, vadr, out=qd)
         status = controller.finish(q, qd, float(qpos[sq[1]]), s.fall_angle, tau)
@@ -392,12 +394,15 @@ def _install_passive(model: BodyModel, controller: DecChain) -> None:
 
 
 def _set_points(profile: StimulusProfile, chain: Chain, dt: float) -> tuple[Array, Array]:
-    """Set points and their rates per module, (T, N) each."""
+    """Set points and their rates per module, (T, N) each; (1, N) zeros for a
+    trial without voluntary movement (the loops then read that one row)."""
     t = profile.time.size
+    if not profile.set_points:
+        return np.zeros((1, chain.n)), np.zeros((1, chain.n))
     sp = np.zeros((t, chain.n))
     for joint, values in profile.set_points.items():
         sp[:, chain.joint_index(joint)] += values
-    if t < 2 or not profile.set_points:  # no voluntary movement: all zeros
+    if t < 2:
         return sp, np.zeros_like(sp)
     return sp, np.asarray(np.gradient(sp, dt, axis=0), dtype=np.float64)
 
