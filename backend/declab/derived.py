@@ -38,6 +38,7 @@ from declab.dec.kernels import (
     sources_tag,
 )
 from declab.dec.params import ESTIMATES
+from declab.streaming import stream_fence, stream_store
 
 __all__ = ["DerivedRows", "derive_columns", "finish_second_derivative", "roll_second_derivative"]
 
@@ -225,9 +226,11 @@ def _derive(
                 point_z = jz[li] + push_height[p] * cos[li]
                 for j in range(li + 1):
                     loc[t0 + 4 * j + T_CONTACT, i] += (point_z - jz[j]) * f
-        for r in range(s0, nloc):
+        for r in range(s0, nloc):  # streaming stores: nothing reads them back here
+            out = block[rows[r]]
             for i in range(size):
-                block[rows[r], first + i] = loc[r, i]
+                stream_store(out, first + i, loc[r, i])
+    stream_fence()
     if t < 3:
         return
     for j in range(n):  # the last two samples' acceleration truth
@@ -247,8 +250,10 @@ def _compiled() -> Callable[..., None]:
     if _COMPILED is None:
         if HAVE_NUMBA:
             import declab.dec.kernels
+            import declab.streaming
 
-            _COMPILED = _make_compiled(sources_tag(declab.dec.kernels, sys.modules[__name__]))
+            tag = sources_tag(declab.dec.kernels, declab.streaming, sys.modules[__name__])
+            _COMPILED = _make_compiled(tag)
         else:  # pragma: no cover - numba is a dependency
             _COMPILED = _derive
     return _COMPILED

@@ -84,6 +84,7 @@ from declab.dec.kernels import HAVE_NUMBA, jitable, sources_tag
 from declab.dec.layout import NCH, NP, NR, NS, NW, STATUS_OK
 from declab.dec.step import chain_step, finish_step
 from declab.sensors import NoiseGenerator, noise_step
+from declab.streaming import stream_fence, stream_store
 
 __all__ = [
     "PROGRESS_MIN_STEPS",
@@ -223,11 +224,13 @@ def apply_pushes(
 def flush_stage(stage: Array, rows: IntArray, table: Array, start: int, count: int) -> None:
     """Copy the first ``count`` steps of the staging block ``stage`` (STAGE,
     channels) into columns ``start .. start + count`` of the table's rows
-    ``rows`` (channels,) of ``table`` (columns, T)."""
+    ``rows`` (channels,) of ``table`` (columns, T), with streaming stores
+    (nothing reads the table during the trial)."""
     for c in range(rows.shape[0]):
-        row = rows[c]
+        row = table[rows[c]]
         for i in range(count):
-            table[row, start + i] = stage[i, c]
+            stream_store(row, start + i, stage[i, c])
+    stream_fence()
 
 
 def staged_rows(rec: Recording) -> IntArray:
@@ -589,6 +592,7 @@ def _source_tag() -> int:
     import declab.dec.step
     import declab.rng
     import declab.sensors
+    import declab.streaming
 
     return sources_tag(
         declab.dec.kernels,
@@ -597,6 +601,7 @@ def _source_tag() -> int:
         declab.body.model,
         declab.rng,
         declab.sensors,
+        declab.streaming,
         declab.fastloop,
     )
 
