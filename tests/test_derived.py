@@ -11,12 +11,15 @@ import pytest
 from declab.body import humanoid, n_link
 from declab.body.anthropometry import Chain
 from declab.body.kinematics import chain_kinematics
+from declab.dec.chain import DecChain
 from declab.derived import (
     DerivedRows,
     derive_columns,
     finish_second_derivative,
     roll_second_derivative,
 )
+from declab.protocols import SupportTiltSine, SupportTranslationSine
+from declab.simulate import simulate
 from declab.units import GRAVITY
 
 DT = 0.001
@@ -31,6 +34,15 @@ def _layout(n: int) -> tuple[DerivedRows, int]:
     truth = np.arange(base + 4, base + 4 + 4 * n).reshape(4, n)
     rows = DerivedRows(0, 1, joint, space, base, base + 1, base + 2, base + 3, truth)
     return rows, base + 4 + 4 * n
+
+
+def _units(block: np.ndarray, rows: DerivedRows) -> np.ndarray:
+    """sin and cos of each link's angle in space and of the tilt, (2N + 2, T),
+    as the loop records them from MuJoCo's body orientations."""
+    tilt = block[rows.tilt]
+    angles = tilt + np.cumsum(block[rows.joint], axis=0)
+    out = [f(a) for a in (*angles, tilt) for f in (np.sin, np.cos)]
+    return np.array(out)
 
 
 def _motion(chain: Chain, t: np.ndarray) -> np.ndarray:
@@ -62,6 +74,7 @@ def test_derived_columns_match_the_vectorised_formulas(chain: Chain) -> None:
         chain.links,
         GRAVITY,
         DT,
+        _units(block, rows),
         ft,
         chain.ankle_height,
         push_force,
@@ -127,6 +140,7 @@ def test_static_lean_analytic() -> None:
         chain.links,
         GRAVITY,
         DT,
+        _units(block, rows),
         ft,
         0.0,
         np.zeros((t.size, 0)),
@@ -158,3 +172,24 @@ def test_rolling_second_derivative_is_numpys_gradient_twice(size: int) -> None:
         h = np.zeros(4)
         inner = [roll_second_derivative(h, k, float(p[k]), 0.01) for k in range(size)][4:]
         np.testing.assert_allclose(inner, 6.0, rtol=1e-9)
+
+
+@pytest.mark.parametrize("engine", ["fast", "reference"])
+def test_a_trials_derived_columns_follow_from_its_recorded_angles(engine: str) -> None:
+    """MuJoCo's body orientations (the loop's sines and cosines) are the recorded
+    link angles: the trial's COM and COP agree with the vectorised formulas."""
+    chain = humanoid()
+    trial = simulate(
+        chain,
+        DecChain(chain),
+        SupportTiltSine(math.radians(3), 0.4) + SupportTranslationSine(0.03, 0.5),
+        2.0,
+        engine=engine,  # type: ignore[arg-type]
+    )
+    d = trial.data
+    angles = np.column_stack([d[f"{lk.name}_angle_space"] for lk in chain.links])
+    kin = chain_kinematics(chain, d["support_translation"].to_numpy(), angles)
+    np.testing.assert_allclose(d["com_x"], kin.body_com_x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(d["com_z"], kin.body_com_z, rtol=0, atol=1e-12)
+    truth = np.column_stack([d[f"{j}_true_gravity"] for j in chain.joint_names])
+    np.testing.assert_allclose(truth, kin.m_up * GRAVITY * kin.com_x, rtol=0, atol=1e-9)

@@ -11,9 +11,9 @@ sensor signals.
 Why one pass: computed column by column with numpy, this took about a tenth
 of MuJoCo's own stepping time for the trial (every link's sine and cosine
 twice, a dozen temporary (T, N) arrays). Here each sample's links are visited
-once, sine and cosine once per link, and the only temporaries are the joint
-positions and COMs, (N, T) each, which the acceleration truth differentiates
-twice in time.
+once; the sines and cosines of the link angles are MuJoCo's own (the body
+orientations the loop records beside the table), and the acceleration truth
+differentiates the joint positions twice in time as the pass rolls along.
 
 Positions are relative to the ankle axis at rest (x forward, z up, m); the
 ankle lies on the tilt axis, so it moves only with the support translation.
@@ -127,6 +127,7 @@ def _derive(
     com: Array,
     g: float,
     dt: float,
+    units: Array,
     ft: Array,
     ankle_height: float,
     push_force: Array,
@@ -155,6 +156,7 @@ def _derive(
     for c in range(4):
         rows[c0 + c] = com_rows[c]
     loc = np.empty((nloc, CHUNK))
+    uloc = np.empty((2 * n + 2, CHUNK))  # this chunk's sines and cosines
     sin, cos = np.zeros(n), np.zeros(n)
     m_up = np.zeros(n)
     jz = np.zeros(n)  # this sample's joint heights
@@ -168,6 +170,9 @@ def _derive(
         for r in range(s0):
             for i in range(size):
                 loc[r, i] = block[rows[r], first + i]
+        for r in range(2 * n + 2):
+            for i in range(size):
+                uloc[r, i] = units[r, first + i]
         for i in range(size):
             tilt = loc[0, i]
             running = 0.0
@@ -177,7 +182,7 @@ def _derive(
                 running += loc[j0 + j, i]
                 angle = tilt + running
                 loc[s0 + j, i] = angle
-                sin[j], cos[j] = np.sin(angle), np.cos(angle)
+                sin[j], cos[j] = uloc[2 * j, i], uloc[2 * j + 1, i]
                 jz[j] = z
                 ax_back[j] = roll_second_derivative(hx[j], k, x, dt)
                 x += length[j] * sin[j]
@@ -205,8 +210,9 @@ def _derive(
             # Centre of pressure: the ankle force/torque (lowest link's frame)
             # rotated into the support frame; the ground reaction balances it
             # about the ankle, x_c = -(T_y + d F_x) / F_z (foot mass neglected).
-            q0 = loc[j0, i]
-            c, s = np.cos(q0), np.sin(q0)
+            # The ankle angle's cosine and sine: link 0's angle minus the tilt.
+            st, ct = uloc[2 * n, i], uloc[2 * n + 1, i]
+            c, s = cos[0] * ct + sin[0] * st, sin[0] * ct - cos[0] * st
             fx = c * ft[k, 0] + s * ft[k, 1]
             fz = -s * ft[k, 0] + c * ft[k, 1]
             cop = np.nan
@@ -278,6 +284,7 @@ def derive_columns(
     links: Any,
     g: float,
     dt: float,
+    units: Array,
     ft: Array,
     ankle_height: float,
     push_force: Array,
@@ -290,6 +297,10 @@ def derive_columns(
         rows: Where each input and output lies.
         links: The chain's links (mass kg, length m, com m), bottom up.
         g: Gravitational acceleration, m/s^2; dt: sample period, s.
+        units: ``sin a`` and ``cos a`` of every link's angle in space and of
+            the support's tilt, per sample, (2N + 2, T) (rows ``2j``,
+            ``2j + 1``: link j; the last two: the support), as MuJoCo's body
+            orientations give them: the pass evaluates no sine or cosine.
         ft: Ankle force x, z (N) and torque y (N m) in the lowest link's
             frame, per sample, (T, 3).
         ankle_height: Ankle axis above the sole, m.
@@ -310,6 +321,7 @@ def derive_columns(
         np.array([lk.com for lk in links], dtype=np.float64),
         float(g),
         float(dt),
+        np.ascontiguousarray(units, dtype=np.float64),
         np.ascontiguousarray(ft, dtype=np.float64),
         float(ankle_height),
         np.ascontiguousarray(push_force, dtype=np.float64),

@@ -112,22 +112,22 @@ MAGIC = 0x4445434C41420001
 # scalars
 X_MAGIC, X_DATA, X_K, X_STEPS, X_EVERY, X_N, X_NQ, X_NV, X_NU = range(9)
 X_NSENS, X_NNOISE, X_NPUSH, X_LB, X_NBODY, X_NSENSORDATA, X_NM = range(9, 16)
-X_STATUS, X_STOP, X_PENDING, X_NCOLS, X_NREC, X_NOISE_ON, X_SP_STRIDE = range(16, 23)
+X_STATUS, X_STOP, X_PENDING, X_NCOLS, X_NREC, X_NOISE_ON, X_SP_STRIDE, X_NUNITS = range(16, 24)
 # addresses: mjData arrays
-A_QPOS, A_QVEL, A_CTRL, A_SENSORDATA, A_XFRC, A_M, A_XPOS, A_XMAT, A_XIPOS = range(23, 32)
+A_QPOS, A_QVEL, A_CTRL, A_SENSORDATA, A_XFRC, A_M, A_XPOS, A_XMAT, A_XIPOS = range(24, 33)
 # addresses: controller arrays and scratch
-A_P, A_S, A_B, A_W, A_R, A_SENS, A_Q, A_QD, A_TAU = range(32, 41)
+A_P, A_S, A_B, A_W, A_R, A_SENS, A_Q, A_QD, A_TAU = range(33, 42)
 # addresses: index maps (int64)
-A_SENS_INDEX, A_FT_INDEX, A_QADR, A_VADR, A_CADR = range(41, 46)
-A_SQ, A_SD, A_SCTRL, A_DIAG, A_PUSH_BODY = range(46, 51)
+A_SENS_INDEX, A_FT_INDEX, A_QADR, A_VADR, A_CADR = range(42, 47)
+A_SQ, A_SD, A_SCTRL, A_DIAG, A_PUSH_BODY = range(47, 52)
 # addresses: inputs over time and constants
-A_SP, A_SPD, A_DRV_POS, A_DRV_VEL, A_DRV_ACC, A_PUSH_F, A_PUSH_H, A_FLOAT = range(51, 59)
+A_SP, A_SPD, A_DRV_POS, A_DRV_VEL, A_DRV_ACC, A_PUSH_F, A_PUSH_H, A_FLOAT = range(52, 60)
 # addresses: the record (the table's block, the staging block and its rows,
 # the ankle force/torque)
-A_TABLE, A_STAGE, A_STAGE_ROWS, A_REC_FT = range(59, 63)
+A_TABLE, A_STAGE, A_STAGE_ROWS, A_REC_FT, A_UNITS, A_UNIT_INDEX = range(60, 66)
 # addresses: the sensor noise generator (sensors.NoiseGenerator) and its row
-A_N_STATE, A_N_STD, A_N_COEF, A_N_VALUE, A_N_WHITE, A_N_ROW = range(63, 69)
-NCTX = 69
+A_N_STATE, A_N_STD, A_N_COEF, A_N_VALUE, A_N_WHITE, A_N_ROW = range(66, 72)
+NCTX = 72
 #: Steps per staging block: the callback records each step as one row of a
 #: small (STAGE, channels) block that stays in cache and copies it into the
 #: table's rows every STAGE steps. Written straight into the (columns, T)
@@ -221,25 +221,32 @@ def apply_pushes(
 
 
 @jitable
-def flush_stage(stage: Array, rows: IntArray, table: Array, start: int, count: int) -> None:
+def flush_stage(
+    stage: Array, rows: IntArray, table: Array, units: Array, start: int, count: int
+) -> None:
     """Copy the first ``count`` steps of the staging block ``stage`` (STAGE,
-    channels) into columns ``start .. start + count`` of the table's rows
-    ``rows`` (channels,) of ``table`` (columns, T), with streaming stores
-    (nothing reads the table during the trial)."""
+    channels) into columns ``start .. start + count`` of their rows ``rows``
+    (channels,): rows below ``table.shape[0]`` are the table's (columns, T),
+    the rest ``units``' (row - columns), with streaming stores (nothing reads
+    them during the trial)."""
+    ncols = table.shape[0]
     for c in range(rows.shape[0]):
-        row = table[rows[c]]
+        r = rows[c]
+        row = table[r] if r < ncols else units[r - ncols]
         for i in range(count):
             stream_store(row, start + i, stage[i, c])
     stream_fence()
 
 
 def staged_rows(rec: Recording) -> IntArray:
-    """The table row of each staged channel, in the callback's order: every
-    ``qpos`` entry, then per joint its velocity, active torque and the
-    controller's outputs ``R[j, :]``."""
+    """The row of each staged channel, in the callback's order: every ``qpos``
+    entry, then per joint its velocity, active torque and the controller's
+    outputs ``R[j, :]`` (table rows), then the rows of ``units`` (numbered
+    after the table's, see :func:`flush_stage`)."""
     parts = [rec.qpos_rows]
     for j in range(rec.qvel_rows.size):
         parts += [rec.qvel_rows[j : j + 1], rec.tau_rows[j : j + 1], rec.out_rows[j]]
+    parts.append(rec.table.shape[0] + np.arange(rec.units.shape[0]))
     return np.ascontiguousarray(np.concatenate(parts), dtype=np.int64)
 
 
@@ -532,11 +539,17 @@ if HAVE_NUMBA:
             for r in range(NR):
                 stage[c + 2 + r] = R[j, r]
             c += 2 + NR
+        nunits = ctx[X_NUNITS]
+        xmat = _f64(ctx, A_XMAT, 0, (9 * ctx[X_NBODY],))
+        unit_index = _i64(ctx, A_UNIT_INDEX, (nunits,))
+        for u in range(nunits):
+            stage[c + u] = xmat[unit_index[u]]
         if slot == STAGE - 1:
             flush_stage(
                 _f64(ctx, A_STAGE, 0, (STAGE, nrec)),
                 _i64(ctx, A_STAGE_ROWS, (nrec,)),
                 _f64(ctx, A_TABLE, 0, (ctx[X_NCOLS], steps)),
+                _f64(ctx, A_UNITS, 0, (nunits, steps)),
                 k + 1 - STAGE,
                 STAGE,
             )
@@ -652,6 +665,12 @@ class Recording:
             estimates), (N, NR).
         ft: Ankle force x, z (N) and torque y (N m) per step, (T, 3) (not a
             column: the centre of pressure is computed from it).
+        units: Sine and cosine of every link's angle in space and of the
+            support's tilt, from MuJoCo's body orientations, per step,
+            (2N + 2, T) (not columns: the derived columns use them instead of
+            evaluating sin and cos again).
+        unit_index: Where each row of ``units`` lies in ``mjData.xmat``
+            flattened, (2N + 2,).
     """
 
     table: Array
@@ -660,6 +679,8 @@ class Recording:
     tau_rows: IntArray
     out_rows: IntArray
     ft: Array
+    units: Array
+    unit_index: IntArray
 
 
 @dataclass
@@ -749,6 +770,7 @@ def _context(s: LoopSetup) -> tuple[IntArray, list[Any], Array]:
         (A_R, a.R),
         (A_TABLE, s.rec.table),
         (A_REC_FT, s.rec.ft),
+        (A_UNITS, s.rec.units),
     ):
         put(slot, arr, np.float64, in_place=True)
     for slot, arr in ((A_SENS, s.sensor_index.size), (A_Q, n), (A_QD, n), (A_TAU, n)):
@@ -765,10 +787,17 @@ def _context(s: LoopSetup) -> tuple[IntArray, list[Any], Array]:
         (A_SCTRL, bm.support_ctrl),
         (A_DIAG, bm.m_diag_adr[bm.support_dof]),
         (A_PUSH_BODY, s.push_body),
+        (A_UNIT_INDEX, s.rec.unit_index),
     ):
         put(slot, idx, np.int64)
+    if (
+        s.rec.units.shape != (s.rec.unit_index.size, s.steps)
+        or not ((s.rec.unit_index >= 0) & (s.rec.unit_index < d.xmat.size)).all()
+    ):
+        raise ValueError("the record's units do not match their xmat indices")
+    ctx[X_NUNITS] = s.rec.unit_index.size
     rows = staged_rows(s.rec)
-    if not ((rows >= 0) & (rows < s.rec.table.shape[0])).all():
+    if not ((rows >= 0) & (rows < s.rec.table.shape[0] + s.rec.units.shape[0])).all():
         raise ValueError("a staged channel's row lies outside the record's table")
     stage = np.zeros((STAGE, rows.size))
     ctx[X_NREC] = rows.size
@@ -856,7 +885,10 @@ def run_fast(s: LoopSetup, progress: Progress | None = None) -> tuple[int, int]:
             # The steps after the last full staging block.
             last = int(ctx[X_K])
             start = last - last % STAGE
-            s.rec.table[staged_rows(s.rec), start:last] = stage[: last - start].T
+            rows, ncols = staged_rows(s.rec), s.rec.table.shape[0]
+            block = stage[: last - start].T
+            s.rec.table[rows[rows < ncols], start:last] = block[rows < ncols]
+            s.rec.units[rows[rows >= ncols] - ncols, start:last] = block[rows >= ncols]
             del keep
     return int(ctx[X_STATUS]), int(ctx[X_K])
 

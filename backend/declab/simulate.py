@@ -224,6 +224,7 @@ def simulate(
         block,
         time[:last],
         setup.rec.ft[:last],
+        setup.rec.units[:, :last],
         set_point[:last],
         push_force[:last],
         push_point,
@@ -321,6 +322,8 @@ def _reference_loop(s: LoopSetup, progress: Progress | None) -> tuple[int, int]:
     # Views of mjData's arrays, taken once (the binding makes a new one per access).
     qpos, qvel, ctrl, M = d.qpos, d.qvel, d.ctrl, d.M
     sensordata, xfrc, xpos, xmat, xipos = d.sensordata, d.xfrc_applied, d.xpos, d.xmat, d.xipos
+    xmat_flat = xmat.reshape(-1)  # a view
+    unit_col = np.zeros(s.rec.unit_index.size)
     bad_pos, bad_vel, bad_acc = (
         d.warning[w]
         for w in (
@@ -367,6 +370,8 @@ def _reference_loop(s: LoopSetup, progress: Progress | None) -> tuple[int, int]:
         table[rec.qvel_rows, k] = qd
         table[rec.tau_rows, k] = tau
         table[rec.out_rows, k] = R
+        np.take(xmat_flat, rec.unit_index, out=unit_col)
+        rec.units[:, k] = unit_col
         mujoco.mj_step2(m, d)
         np.take(sensordata, s.ft_index, out=rec.ft[k])
         if status != STATUS_OK or bad_acc.number:
@@ -431,6 +436,7 @@ def _table(
     block: Array,
     time: Array,
     ft: Array,
+    units: Array,
     set_point: Array,
     push_force: Array,
     push_height: Array,
@@ -472,6 +478,7 @@ def _table(
         chain.links,
         GRAVITY,
         model.dt,
+        units,
         ft,
         chain.ankle_height,
         push_force,
@@ -506,6 +513,11 @@ def _recording(model: BodyModel, names: list[str], steps: int) -> Recording:
             out_rows[j, est_cols[e]] = row[f"{joint}_est_{name}"]
     if sorted(est_cols + tuple(range(len(TORQUE_PARTS)))) != list(range(NR)):
         raise RuntimeError("the controller's outputs do not map onto the table's columns")
+    # sin and cos of each link's and the support's angle in space: entries
+    # (0, 2) and (2, 2) of the body's rotation about y, R_y(a).
+    support_body = int(m.body_parentid[model.body_ids[0]])
+    bodies = [*[int(b) for b in model.body_ids], support_body]
+    unit_index = np.array([[9 * b + 2, 9 * b + 8] for b in bodies], dtype=np.int64).ravel()
     return Recording(
         table=np.empty((len(names), steps)),
         qpos_rows=qpos_rows,
@@ -513,6 +525,8 @@ def _recording(model: BodyModel, names: list[str], steps: int) -> Recording:
         tau_rows=np.array([row[f"{j}_torque"] for j in joints], dtype=np.int64),
         out_rows=out_rows,
         ft=np.zeros((steps, 3)),
+        units=np.empty((unit_index.size, steps)),
+        unit_index=unit_index,
     )
 
 
