@@ -21,8 +21,8 @@ repeat's own ratio (the machine may be shared).
 
 Usage::
 
-    python benchmarks/sim_speed.py           # 60 s trials, about 40 s
-    python benchmarks/sim_speed.py --quick   # 10 s trials, about 10 s
+    python benchmarks/sim_speed.py           # 60 s trials, about a minute
+    python benchmarks/sim_speed.py --quick   # 10 s trials, about 20 s
 
 The last line is ``four-link DEC/mj_step ratio: R``.
 """
@@ -143,7 +143,9 @@ def _loop_time(marks: list[tuple[float, float]]) -> float:
 class ChainResult:
     """Medians over the repeats; the ratios are medians of each repeat's own
     ratio (its DEC trial over the mj_step run just before it), which a shared
-    machine's slow spells disturb less than a ratio of medians."""
+    machine's slow spells disturb less than a ratio of medians; ``best_ratio``
+    is the best DEC trial over the best mj_step run (a slow spell only ever
+    adds time, so the best times come closest to the undisturbed cost)."""
 
     name: str
     joints: int
@@ -151,6 +153,7 @@ class ChainResult:
     dec: float
     loop: float
     ratio: float
+    best_ratio: float
     loop_ratio: float
     steps: int
 
@@ -175,6 +178,7 @@ def bench_chain(name: str, duration: float, repeats: int) -> ChainResult:
         statistics.median(dec),
         statistics.median(loop),
         statistics.median(d / m for d, m in zip(dec, mj, strict=True)),
+        min(dec) / min(mj),
         statistics.median(lp / m for lp, m in zip(loop, mj, strict=True)),
         round(duration / DT),
     )
@@ -267,22 +271,26 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="10 s trials, fewer repeats")
     args = parser.parse_args(argv)
-    duration, repeats = (10.0, 5) if args.quick else (60.0, 9)
+    duration, repeats = (10.0, 5) if args.quick else (60.0, 15)
     per_worker, rounds = (6, 2) if args.quick else (4, 3)
     print(f"machine: {machine()}")
     print(
         f"trial: {duration:g} s at 1 kHz, all four estimates on, noise on every channel, "
         f"tilt + push, every signal recorded; medians of {repeats} interleaved repeats"
     )
-    print("times per physics step; 'DEC loop' is the closed loop alone (no set-up, no table)")
+    print(
+        "times per physics step; 'ratio': median of the repeats' DEC/mj_step ratios, "
+        "'best ratio': best DEC over best mj_step; 'DEC loop': the closed loop alone "
+        "(no set-up, no table)"
+    )
     print()
     header = (
         f"{'chain':<10} {'joints':>6} {'mj_step':>10} {'DEC trial':>10} {'ratio':>6} "
-        f"{'trials/s':>9} {'DEC loop':>10} {'loop ratio':>10} {'extra':>8}"
+        f"{'best':>6} {'trials/s':>9} {'DEC loop':>10} {'loop ratio':>10} {'extra':>8}"
     )
     print(header)
     print(
-        f"{'':<10} {'':>6} {'us/step':>10} {'us/step':>10} {'':>6} {'':>9} "
+        f"{'':<10} {'':>6} {'us/step':>10} {'us/step':>10} {'':>6} {'ratio':>6} {'':>9} "
         f"{'us/step':>10} {'':>10} {'us/step':>8}"
     )
     results = []
@@ -291,7 +299,7 @@ def main(argv: list[str] | None = None) -> int:
         results.append(r)
         print(
             f"{r.name:<10} {r.joints:>6} {r.us(r.mj):>10.3f} {r.us(r.dec):>10.3f} "
-            f"{r.ratio:>6.3f} {1.0 / r.dec:>9.2f} {r.us(r.loop):>10.3f} "
+            f"{r.ratio:>6.3f} {r.best_ratio:>6.3f} {1.0 / r.dec:>9.2f} {r.us(r.loop):>10.3f} "
             f"{r.loop_ratio:>10.3f} {r.us(r.loop) * (1 - 1 / r.loop_ratio):>8.3f}",
             flush=True,
         )
