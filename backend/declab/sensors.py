@@ -171,18 +171,10 @@ def _make_rows(tag: int) -> Callable[..., None]:
     from numba import njit
 
     @njit(cache=True, error_model="numpy")
-    def rows(
-        state: NDArray[np.uint64],
-        std: Array,
-        coef: Array,
-        value: Array,
-        white: Array,
-        fresh: bool,
-        out: Array,
-    ) -> None:  # pragma: no cover - runs compiled
+    def rows(*args: Any) -> None:  # pragma: no cover - runs compiled
         if tag == 0:  # never true; ties the cache entry to the sources
             return
-        _noise_rows(state, std, coef, value, white, fresh, out)
+        _noise_rows(*args)
 
     out: Callable[..., None] = rows
     return out
