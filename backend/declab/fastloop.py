@@ -861,8 +861,8 @@ def run_fast(s: LoopSetup, progress: Progress | None = None) -> tuple[int, int]:
     done = 0
     ft_index = s.ft_index
     warning_stats = [(int(w), d.warning[w]) for w in _DIVERGED]  # live views
-    s.noise.fresh = False  # its arrays advance from the first step on
-    with _installed():
+    with _installed():  # may raise FastLoopUnavailableError: nothing drawn yet
+        s.noise.fresh = False  # its arrays advance from the first step on
         userdata[0], userdata[1] = MAGIC, ctx.ctypes.data
         try:
             while done < s.steps:
