@@ -87,7 +87,7 @@ def test_modules_wired_by_typed_ports_equal_the_chain_step() -> None:
         sens[6] += GRAVITY
         noise = np.zeros(ctl.noise_size)
         ctl.step(k, sens, noise, np.zeros(2), np.zeros(2))
-        theta, omega, ax, az = read_sensors(GRAVITY, sens, noise, W)
+        theta, _, _, omega, ax, az = read_sensors(GRAVITY, sens, noise, W)
         port = DownPort.from_head(Vestibular(theta, omega, ax, az))
         props = [Proprioception(W[j, 0], W[j, 1], W[j, 2]) for j in range(2)]
         for j in (1, 0):

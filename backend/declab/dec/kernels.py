@@ -125,14 +125,15 @@ def head_pitch(qw: float, qx: float, qy: float, qz: float) -> float:
 
 
 @jitable
-def specific_force_to_world(pitch: float, fx: float, fz: float, g: float) -> tuple[float, float]:
+def specific_force_to_world(
+    s: float, c: float, fx: float, fz: float, g: float
+) -> tuple[float, float]:
     """Head linear acceleration in world (x, z), m/s^2, from the accelerometer.
 
     The accelerometer reads the specific force ``f = R^T (a - g_vec)`` in the
-    head frame; rotating by the head pitch and adding gravity back gives
-    ``a``. At rest it returns (0, 0).
+    head frame; rotating by the head pitch (``s, c`` its sine and cosine) and
+    adding gravity back gives ``a``. At rest it returns (0, 0).
     """
-    c, s = np.cos(pitch), np.sin(pitch)
     return c * fx + s * fz, -s * fx + c * fz - g
 
 
@@ -213,7 +214,8 @@ def inertia_above(
     length: float,
     h: float,
     inertia: float,
-    angle: float,
+    s: float,
+    c: float,
     m_up_next: float,
     cx_next: float,
     cz_next: float,
@@ -224,9 +226,9 @@ def inertia_above(
     """Moment of inertia of everything above joint n about its common COM (eq. 18).
 
     ``J_n^UP* = J_{n+1}^UP* + m_{n+1}^UP |CoM_{n+1} - CoM_n|^2 + J_n + m_n |CoM_n^LINK - CoM_n|^2``
-    with ``CoM_n^LINK = h_n u(a_n)`` (eq. 19), all relative to joint n.
+    with ``CoM_n^LINK = h_n u(a_n)`` (eq. 19), all relative to joint n;
+    ``u(a_n) = (s, c)``.
     """
-    s, c = np.sin(angle), np.cos(angle)
     ux, uz = length * s + cx_next - cx, length * c + cz_next - cz
     lx, lz = h * s - cx, h * c - cz
     return jc_next + m_up_next * (ux * ux + uz * uz) + inertia + m * (lx * lx + lz * lz)
@@ -240,15 +242,14 @@ def com_angle_rate(cx: float, cz: float, cdx: float, cdz: float) -> float:
 
 @jitable
 def self_acceleration(
-    length: float, angle: float, omega: float, alpha: float, ax_next: float, az_next: float
+    length: float, s: float, c: float, omega: float, alpha: float, ax_next: float, az_next: float
 ) -> tuple[float, float]:
     """Head acceleration relative to joint n produced by the joints' own motion (eq. 12).
 
     ``a_n^SELF = a_{n+1}^SELF + L_n d^2/dt^2 u(a_n)`` with
-    ``d^2 u/dt^2 = alpha u'(a) - omega^2 u(a)``; for the top link ``L_n`` is
-    the distance from its joint to the head sensors.
+    ``d^2 u/dt^2 = alpha u'(a) - omega^2 u(a)`` and ``u(a_n) = (s, c)``; for
+    the top link ``L_n`` is the distance from its joint to the head sensors.
     """
-    s, c = np.sin(angle), np.cos(angle)
     return (
         ax_next + length * (alpha * c - omega * omega * s),
         az_next + length * (-alpha * s - omega * omega * c),

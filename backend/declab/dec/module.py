@@ -165,6 +165,8 @@ class DecModule:
             a.S,
             a.W,
             port.alpha_space,
+            float(np.sin(port.alpha_space)),
+            float(np.cos(port.alpha_space)),
             port.omega_space,
             port.m_up,
             port.com_x,

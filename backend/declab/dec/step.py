@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from declab.dec.kernels import (
-    com_above,
+    com_above_unit,
     com_angle_rate,
     contact_torque,
     deadzone,
@@ -136,6 +136,8 @@ def module_down(
     S: Array,
     W: Array,
     a_sp: float,
+    s_sp: float,
+    c_sp: float,
     w_sp: float,
     m_next: float,
     cx_next: float,
@@ -154,6 +156,8 @@ def module_down(
         a_sp, w_sp: This module's link angle in space and its rate, rad, rad/s:
             the vestibular head signals for the top module, else the
             down-channelled ``alpha^SPACE-DOWN`` from the module above.
+        s_sp, c_sp: ``sin(a_sp)``, ``cos(a_sp)`` (the caller's: the top
+            module's are the head's, already needed for the accelerometer).
         m_next, cx_next, ... : ``m^UP``, ``CoM`` (position, velocity), ``J^UP*``
             and ``a^SELF`` of the module above (zeros for the top module).
 
@@ -169,15 +173,26 @@ def module_down(
         S[j, S_W_PREV] = w_sp
     S[j, S_ALPHA] = lowpass(S[j, S_ALPHA], (w_sp - S[j, S_W_PREV]) * rate, P[j, P_DERIV_A])
     S[j, S_W_PREV] = w_sp
-    m_up, cx, cz, cdx, cdz = com_above(  # eq. (9)
-        P[j, P_M], P[j, P_L], P[j, P_H], a_sp, w_sp, m_next, cx_next, cz_next, cdx_next, cdz_next
+    m_up, cx, cz, cdx, cdz = com_above_unit(  # eq. (9)
+        P[j, P_M],
+        P[j, P_L],
+        P[j, P_H],
+        s_sp,
+        c_sp,
+        w_sp,
+        m_next,
+        cx_next,
+        cz_next,
+        cdx_next,
+        cdz_next,
     )
     jc = inertia_above(  # eqs. (18)-(19)
         P[j, P_M],
         P[j, P_L],
         P[j, P_H],
         P[j, P_I],
-        a_sp,
+        s_sp,
+        c_sp,
         m_next,
         cx_next,
         cz_next,
@@ -185,7 +200,7 @@ def module_down(
         cx,
         cz,
     )
-    asx, asz = self_acceleration(P[j, P_L], a_sp, w_sp, S[j, S_ALPHA], asx_next, asz_next)
+    asx, asz = self_acceleration(P[j, P_L], s_sp, c_sp, w_sp, S[j, S_ALPHA], asx_next, asz_next)
     W[j, W_MUP] = m_up
     W[j, W_CX] = cx
     W[j, W_CZ] = cz
@@ -340,24 +355,25 @@ def module_up(
 @jitable_inline
 def read_sensors(
     g: float, sens: Array, noise: Array, W: Array
-) -> tuple[float, float, float, float]:
+) -> tuple[float, float, float, float, float, float]:
     """Sensor vector (+ noise) into the modules' proprioceptive rows of ``W``.
 
-    Returns the vestibular signals ``(head angle rad, head angular velocity
-    rad/s, head acceleration x, z in world m/s^2)``.
+    Returns the vestibular signals ``(head angle rad, its sine and cosine,
+    head angular velocity rad/s, head acceleration x, z in world m/s^2)``.
     """
     n = W.shape[0]
     theta_h = head_pitch(sens[SENS_QW], sens[SENS_QX], sens[SENS_QY], sens[SENS_QZ])
     theta_h += noise[NOISE_ANGLE]
+    s_h, c_h = np.sin(theta_h), np.cos(theta_h)
     omega_h = sens[SENS_GYRO] + noise[NOISE_GYRO]
     ax_v, az_v = specific_force_to_world(
-        theta_h, sens[SENS_AX] + noise[NOISE_AX], sens[SENS_AZ] + noise[NOISE_AZ], g
+        s_h, c_h, sens[SENS_AX] + noise[NOISE_AX], sens[SENS_AZ] + noise[NOISE_AZ], g
     )
     for j in range(n):
         W[j, W_Q] = sens[NSENS0 + j] + noise[NNOISE0 + j]
         W[j, W_QD] = sens[NSENS0 + n + j] + noise[NNOISE0 + n + j]
         W[j, W_TAU] = sens[NSENS0 + 2 * n + j] + noise[NNOISE0 + 2 * n + j]
-    return theta_h, omega_h, ax_v, az_v
+    return theta_h, s_h, c_h, omega_h, ax_v, az_v
 
 
 @jitable_inline
@@ -389,11 +405,13 @@ def chain_step(
     n = P.shape[0]
     rate = 1.0 / dt
     wpos = k & (B.shape[1] - 1)  # k mod the buffers' power-of-two length
-    a_sp, w_sp, ax_v, az_v = read_sensors(g, sens, noise, W)
+    a_sp, s_sp, c_sp, w_sp, ax_v, az_v = read_sensors(g, sens, noise, W)
     m_up, cx, cz, cdx, cdz, jc, asx, asz = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     for j in range(n - 1, -1, -1):
+        if j < n - 1:  # the top link's are the head's
+            s_sp, c_sp = np.sin(a_sp), np.cos(a_sp)
         a_sp, w_sp, m_up, cx, cz, cdx, cdz, jc, asx, asz = module_down(
-            j, k, rate, P, S, W, a_sp, w_sp, m_up, cx, cz, cdx, cdz, jc, asx, asz
+            j, k, rate, P, S, W, a_sp, s_sp, c_sp, w_sp, m_up, cx, cz, cdx, cdz, jc, asx, asz
         )
     alpha_sup, omega_sup = a_sp, w_sp  # eq. (6): the support in space
     q_sum, qd_sum = 0.0, 0.0
