@@ -50,7 +50,7 @@ import declab.dec.layout
 import declab.dec.step
 from declab.body import BodyModel, Chain, build_model, humanoid, n_link
 from declab.dec.chain import DecChain
-from declab.dec.kernels import sources_tag
+from declab.dec.kernels import compiled, jitable
 from declab.dec.step import chain_step, finish_step
 from declab.protocols import Push, Stimulus, SupportTiltSine
 from declab.sensors import SensorNoise
@@ -185,21 +185,16 @@ def bench_chain(name: str, duration: float, repeats: int) -> ChainResult:
 
 
 # ------------------------------------------------------- controller alone
-def _make_controller_loop(tag: int) -> Any:
-    @numba.njit(cache=True, error_model="numpy")
-    def loop(nsteps: int, dt: float, g: float, *arrays: Any) -> None:
-        if tag == 0:  # never true; keys numba's cache on the controller's sources
-            return
-        P, S, B, W, sens, noise, sp, R, q, tau = arrays
-        for k in range(nsteps):  # the same compiled step as in the callback, without MuJoCo
-            chain_step(k, dt, g, P, S, B, W, sens, noise, sp, sp, R)
-            finish_step(P, R, q, q, 0.0, 1.0, tau)
-
-    return loop
+@jitable
+def _controller_steps(nsteps: int, dt: float, g: float, *arrays: Any) -> None:
+    P, S, B, W, sens, noise, sp, R, q, tau = arrays
+    for k in range(nsteps):  # the same compiled step as in the callback, without MuJoCo
+        chain_step(k, dt, g, P, S, B, W, sens, noise, sp, sp, R)
+        finish_step(P, R, q, q, 0.0, 1.0, tau)
 
 
-_controller_loop = _make_controller_loop(
-    sources_tag(declab.dec.kernels, declab.dec.layout, declab.dec.step)
+_controller_loop = compiled(
+    _controller_steps, declab.dec.kernels, declab.dec.layout, declab.dec.step
 )
 
 

@@ -21,8 +21,6 @@ ankle lies on the tilt axis, so it moves only with the support translation.
 
 from __future__ import annotations
 
-import sys
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,12 +28,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from declab.dec.kernels import (
-    HAVE_NUMBA,
     com_above_unit,
+    compiled,
     gravity_torque,
     inertial_torque,
     jitable,
-    sources_tag,
 )
 from declab.dec.params import ESTIMATES
 from declab.streaming import stream_fence, stream_store
@@ -247,37 +244,6 @@ def _derive(
         block[row, t - 1] = inertial_torque(m_up[j], com_back[j, 2, 0], com_back[j, 2, 1], ax2, az2)
 
 
-_COMPILED: Callable[..., None] | None = None
-
-
-def _compiled() -> Callable[..., None]:
-    """:func:`_derive`, compiled once (cached on disk, keyed on the sources)."""
-    global _COMPILED
-    if _COMPILED is None:
-        if HAVE_NUMBA:
-            import declab.dec.kernels
-            import declab.streaming
-
-            tag = sources_tag(declab.dec.kernels, declab.streaming, sys.modules[__name__])
-            _COMPILED = _make_compiled(tag)
-        else:  # pragma: no cover - numba is a dependency
-            _COMPILED = _derive
-    return _COMPILED
-
-
-def _make_compiled(tag: int) -> Callable[..., None]:
-    from numba import njit
-
-    @njit(cache=True, error_model="numpy")
-    def derive(*args: Any) -> None:  # pragma: no cover - runs compiled
-        if tag == 0:  # never true; ties the cache entry to the sources
-            return
-        _derive(*args)
-
-    out: Callable[..., None] = derive
-    return out
-
-
 def derive_columns(
     block: Array,
     rows: DerivedRows,
@@ -308,7 +274,10 @@ def derive_columns(
             point's distance from its link's joint, m, (P,); push_link: its
             link's index in the chain, (P,).
     """
-    _compiled()(
+    import declab.dec.kernels
+    import declab.streaming
+
+    compiled(_derive, declab.dec.kernels, declab.streaming)(
         block,
         rows.tilt,
         rows.translation,

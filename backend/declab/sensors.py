@@ -14,7 +14,6 @@ specific force in the head frame), joint angles and velocities, joint torques.
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -23,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from declab.body.model import BodyModel
-from declab.dec.kernels import HAVE_NUMBA, jitable, sources_tag
+from declab.dec.kernels import HAVE_NUMBA, compiled, jitable
 from declab.dec.layout import NNOISE0
 from declab.errors import ParameterError, check_range
 from declab.rng import seed_state, standard_normals, wrapping
@@ -145,39 +144,19 @@ def _noise_rows(
         noise_step(state, std, coef, value, white, fresh and k == 0, out[k])
 
 
-_ROWS: Callable[..., None] | None = None
-
-
 def _compiled_rows() -> Callable[..., None]:
-    """:func:`_noise_rows`, compiled (once; cached on disk, keyed on the sources)."""
-    global _ROWS
-    if _ROWS is None:
-        if not HAVE_NUMBA:  # pragma: no cover - numba is a dependency
+    """:func:`_noise_rows`, compiled (interpreted without numba, where numpy's
+    unsigned scalars report the generator's intended wrap-around)."""
+    if HAVE_NUMBA:
+        import declab.rng
 
-            def interpreted(*args: Any) -> None:
-                with wrapping():
-                    _noise_rows(*args)
+        return compiled(_noise_rows, declab.rng)
 
-            _ROWS = interpreted
-        else:
-            import declab.dec.kernels
-            import declab.rng
+    def interpreted(*args: Any) -> None:  # pragma: no cover - numba is a dependency
+        with wrapping():
+            _noise_rows(*args)
 
-            _ROWS = _make_rows(sources_tag(declab.rng, declab.dec.kernels, sys.modules[__name__]))
-    return _ROWS
-
-
-def _make_rows(tag: int) -> Callable[..., None]:
-    from numba import njit
-
-    @njit(cache=True, error_model="numpy")
-    def rows(*args: Any) -> None:  # pragma: no cover - runs compiled
-        if tag == 0:  # never true; ties the cache entry to the sources
-            return
-        _noise_rows(*args)
-
-    out: Callable[..., None] = rows
-    return out
+    return interpreted
 
 
 @dataclass

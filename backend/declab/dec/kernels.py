@@ -14,7 +14,10 @@ Positions are relative to the joint named by the function, in m.
 
 from __future__ import annotations
 
+import functools
+import sys
 from collections.abc import Callable
+from types import ModuleType
 from typing import Any, TypeVar
 
 import numpy as np
@@ -23,6 +26,7 @@ __all__ = [
     "com_above",
     "com_above_unit",
     "com_angle_rate",
+    "compiled",
     "contact_torque",
     "deadzone",
     "gravity_torque",
@@ -84,6 +88,31 @@ def sources_tag(*modules: Any) -> int:
     for module in modules:
         h.update(Path(str(module.__file__)).read_bytes())
     return int.from_bytes(h.digest()[:8], "little") >> 1 | 1
+
+
+@functools.cache
+def compiled(func: F, *modules: ModuleType) -> F:
+    """``func`` (a :func:`jitable` function, not :func:`jitable_inline`: numba
+    cannot inline a call with ``*args``) compiled by numba, once per process.
+
+    ``error_model="numpy"`` (IEEE division, as the interpreted path) and
+    cached on disk, keyed on the sources of ``func``'s own module and of
+    ``modules`` (:func:`sources_tag`: the files of the functions it calls,
+    which numba's cache would not notice). Without numba, ``func`` itself.
+    """
+    if not HAVE_NUMBA:  # pragma: no cover - numba is a dependency
+        return func
+    from numba import njit
+
+    tag = sources_tag(sys.modules[func.__module__], *modules)
+
+    def run(*args: Any) -> Any:  # pragma: no cover - runs compiled
+        if tag == 0:  # never true; ties the cache entry to the sources
+            raise AssertionError("unreachable")
+        return func(*args)
+
+    dispatcher: Any = njit(cache=True, error_model="numpy")(run)
+    return dispatcher
 
 
 # ---------------------------------------------------------------- processing
