@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -647,6 +647,20 @@ def _sinusoids(
     return out
 
 
+def _recorded(
+    t: FloatArray, stimuli: Sequence[StimulusInfo], kind: str, what: str, notes: list[str]
+) -> Iterator[StimulusInfo]:
+    """The stimuli of ``kind`` that start within the record (times ``t``); a
+    note for each one that does not ("no <what> metrics: ...")."""
+    for s in stimuli:
+        if s.kind != kind:
+            continue
+        if t.size < 3 or s.start > t[-2]:
+            notes.append(f"no {what} metrics: the record ends before {s.start:g} s")
+            continue
+        yield s
+
+
 def _transients(
     t: FloatArray,
     stimuli: Sequence[StimulusInfo],
@@ -654,12 +668,7 @@ def _transients(
     notes: list[str],
 ) -> list[dict[str, Any]]:
     out = []
-    for s in stimuli:
-        if s.kind != "support_tilt_raised_cosine":
-            continue
-        if t.size < 3 or s.start > t[-2]:
-            notes.append(f"no transient metrics: the record ends before {s.start:g} s")
-            continue
+    for s in _recorded(t, stimuli, "support_tilt_raised_cosine", "transient", notes):
         entry: dict[str, Any] = {
             "stimulus": s.kind,
             "amplitude_deg": float(to_deg(float(s.params["amplitude"]))),
@@ -683,12 +692,7 @@ def _pushes(
     notes: list[str],
 ) -> list[dict[str, Any]]:
     out = []
-    for s in stimuli:
-        if s.kind != "push":
-            continue
-        if t.size < 3 or s.start > t[-2]:
-            notes.append(f"no push metrics: the record ends before {s.start:g} s")
-            continue
+    for s in _recorded(t, stimuli, "push", "push", notes):
         entry: dict[str, Any] = {
             "amplitude_n": float(s.params.get("amplitude", math.nan)),
             "duration_s": float(s.params.get("duration", math.nan)),
