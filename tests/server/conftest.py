@@ -6,8 +6,8 @@ real worker processes; trials are kept short (0.5-3 s of simulated time).
 
 from __future__ import annotations
 
+import importlib.util
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -19,26 +19,15 @@ import httpx
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-try:
-    import declab
-except ImportError:  # a source checkout that is not installed
+if importlib.util.find_spec("declab") is None:  # a source checkout that is not installed
     sys.path.insert(0, str(REPO / "backend"))
-    import declab
 
 from declab.server.settings import Settings  # noqa: E402
 from declab.spec import ExperimentSpec  # noqa: E402
+from serverproc import child_env, free_port, launch, stop, tail  # noqa: E402
 
-#: Where ``declab`` is imported from, for subprocesses (servers, Dask workers).
-PACKAGE_PARENT = str(Path(declab.__file__).resolve().parents[1])
-
-
-def subprocess_env(**extra: str) -> dict[str, str]:
-    """The environment for a child Python that must import this ``declab``."""
-    env = {k: v for k, v in os.environ.items() if not k.startswith("DECLAB_")}
-    parts = [PACKAGE_PARENT, *filter(None, env.get("PYTHONPATH", "").split(os.pathsep))]
-    env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(parts))
-    env.update(extra)
-    return env
+#: The environment for a child Python that must import this ``declab``.
+subprocess_env = child_env
 
 
 @pytest.fixture(autouse=True)
@@ -79,13 +68,6 @@ def make_settings(tmp_path: Path):  # type: ignore[no-untyped-def]
     return make
 
 
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that nobody listens on (now)."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 class ServerProcess:
     """A real ``python -m declab.server`` process on 127.0.0.1."""
 
@@ -101,38 +83,9 @@ class ServerProcess:
     def start(self, timeout_s: float = 60.0) -> None:
         """Start the server and wait until ``/api/health`` answers."""
         self.data_root.mkdir(parents=True, exist_ok=True)
-        log = self.log_path.open("ab")
-        self.proc = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "declab.server",
-                "--host",
-                "127.0.0.1",
-                "--port",
-                str(self.port),
-                "--data",
-                str(self.data_root),
-                "--workers",
-                str(self.workers),
-                "--auth",
-                self.auth,
-            ],
-            env=subprocess_env(),
-            stdout=log,
-            stderr=subprocess.STDOUT,
-        )
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if self.proc.poll() is not None:
-                raise RuntimeError(f"server exited early:\n{self.log()}")
-            try:
-                if httpx.get(self.url + "/api/health", timeout=1.0).status_code == 200:
-                    return
-            except httpx.HTTPError:
-                pass
-            time.sleep(0.1)
-        raise RuntimeError(f"server did not start in {timeout_s} s:\n{self.log()}")
+        args = ["--host", "127.0.0.1", "--port", str(self.port), "--data", str(self.data_root)]
+        args += ["--workers", str(self.workers), "--auth", self.auth]
+        self.proc = launch(args, self.log_path, [self.url + "/api/health"], timeout_s, self.log)
 
     def kill(self) -> None:
         """``kill -9`` the server process (its workers notice and exit by themselves)."""
@@ -142,17 +95,11 @@ class ServerProcess:
 
     def stop(self) -> None:
         """Stop the server if it is still running."""
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=10)
+        stop(self.proc)
 
     def log(self) -> str:
         """The server's output so far (for failure messages)."""
-        return self.log_path.read_text(errors="replace")[-8000:]
+        return tail(self.log_path, 8000)
 
 
 @pytest.fixture

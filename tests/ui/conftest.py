@@ -10,18 +10,17 @@ is printed (``-ra`` lists it in the summary). CI installs them with
 
 from __future__ import annotations
 
-import os
 import shutil
-import socket
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
+
+from serverproc import free_port, launch, stop, tail
 
 REPO = Path(__file__).resolve().parents[2]
 ARTIFACTS = REPO / "test-artifacts" / "ui"
@@ -33,23 +32,6 @@ CHROMIUM_ARGS = [
     "--disable-sync",
     "--no-first-run",
 ]
-
-
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that nobody listens on (now)."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def child_env() -> dict[str, str]:
-    """The environment for the server subprocess: this ``declab``, no DECLAB_* settings."""
-    import declab
-
-    env = {k: v for k, v in os.environ.items() if not k.startswith("DECLAB_")}
-    parent = str(Path(declab.__file__).resolve().parents[1])
-    env["PYTHONPATH"] = os.pathsep.join([parent, *filter(None, [env.get("PYTHONPATH")])])
-    return env
 
 
 class LabProcess:
@@ -68,54 +50,17 @@ class LabProcess:
 
     def start(self, timeout_s: float = 90.0) -> None:
         self.data_root.mkdir(parents=True, exist_ok=True)
-        log = self.log_path.open("ab")
-        self.proc = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "declab.server",
-                "--auth",
-                "off",
-                "--port",
-                str(self.port),
-                "--viewer-port",
-                str(self.viewer_port),
-                "--viewer-control-port",
-                str(self.control_port),
-                "--data",
-                str(self.data_root),
-                "--workers",
-                str(self.workers),
-            ],
-            env=child_env(),
-            stdout=log,
-            stderr=subprocess.STDOUT,
-        )
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if self.proc.poll() is not None:
-                raise RuntimeError(f"lab exited early:\n{self.log()}")
-            try:
-                ok = httpx.get(self.url + "/api/health", timeout=1.0).status_code == 200
-                ok = ok and httpx.get(self.control_url + "/state", timeout=1.0).status_code == 200
-                if ok:
-                    return
-            except httpx.HTTPError:
-                pass
-            time.sleep(0.2)
-        raise RuntimeError(f"lab did not start in {timeout_s} s:\n{self.log()}")
+        args = ["--auth", "off", "--port", str(self.port), "--viewer-port", str(self.viewer_port)]
+        args += ["--viewer-control-port", str(self.control_port), "--data", str(self.data_root)]
+        args += ["--workers", str(self.workers)]
+        ready = [self.url + "/api/health", self.control_url + "/state"]
+        self.proc = launch(args, self.log_path, ready, timeout_s, self.log, poll_s=0.2)
 
     def stop(self) -> None:
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=10)
+        stop(self.proc)
 
     def log(self) -> str:
-        return self.log_path.read_text(errors="replace")[-6000:]
+        return tail(self.log_path, 6000)
 
     def api(self) -> httpx.Client:
         return httpx.Client(base_url=self.url, timeout=30.0)
