@@ -722,9 +722,9 @@ class LoopSetup:
     rec: Recording
 
 
-def _context(s: LoopSetup) -> tuple[IntArray, list[Any], Array]:
-    """The context block for ``s``, the arrays it points to (keep them alive)
-    and the staging block."""
+def _context(s: LoopSetup) -> tuple[IntArray, list[Any], Array, IntArray]:
+    """The context block for ``s``, the arrays it points to (keep them alive),
+    the staging block and its channels' rows (:func:`staged_rows`)."""
     keep: list[Any] = []
     ctx = np.zeros(NCTX, dtype=np.int64)
 
@@ -827,7 +827,7 @@ def _context(s: LoopSetup) -> tuple[IntArray, list[Any], Array]:
     floats[F_DT], floats[F_G] = s.controller.dt, s.controller.g
     floats[F_FALL], floats[F_KP], floats[F_KD] = s.fall_angle, s.drive.kp, s.drive.kd
     put(A_FLOAT, floats, np.float64)
-    return ctx, keep, stage
+    return ctx, keep, stage, rows
 
 
 _DIVERGED = (
@@ -855,7 +855,7 @@ def run_fast(s: LoopSetup, progress: Progress | None = None) -> tuple[int, int]:
     reason = unavailable_reason(s.model) or _check_trial_structs(m, d, layout())
     if reason is not None:
         raise FastLoopUnavailableError(reason)
-    ctx, keep, stage = _context(s)
+    ctx, keep, stage, rows = _context(s)
     userdata = d.userdata.view(np.int64)
     report = progress_interval(s.steps)
     done = 0
@@ -885,7 +885,7 @@ def run_fast(s: LoopSetup, progress: Progress | None = None) -> tuple[int, int]:
             # The steps after the last full staging block.
             last = int(ctx[X_K])
             start = last - last % STAGE
-            rows, ncols = staged_rows(s.rec), s.rec.table.shape[0]
+            ncols = s.rec.table.shape[0]
             block = stage[: last - start].T
             s.rec.table[rows[rows < ncols], start:last] = block[rows < ncols]
             s.rec.units[rows[rows >= ncols] - ncols, start:last] = block[rows >= ncols]
