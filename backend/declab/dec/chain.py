@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from declab.body.anthropometry import Chain
-from declab.dec.kernels import HAVE_NUMBA, com_above
+from declab.dec.kernels import HAVE_NUMBA, com_above, sources_tag
 from declab.dec.layout import NNOISE0, NSENS0, P_MGH
 from declab.dec.module import ControllerArrays, DecModule, parameter_row
 from declab.dec.params import ModuleParams, default_module_params
@@ -67,15 +67,57 @@ def _fast_functions() -> tuple[Callable[..., Any], Callable[..., Any]]:
     :mod:`declab.fastloop` compiles them for MuJoCo's control callback (where
     an exception could not propagate); numba's default ("python") would raise
     ZeroDivisionError and tests every divisor (about half the step's cost).
-    Numba's disk cache keys neither on compile options nor on the files a
-    function calls into: do not also cache these functions elsewhere.
+
+    Numba's disk cache keys a function on its own file, bytecode and closure
+    values, not on the files of the functions it calls: the two wrappers take
+    :func:`~declab.dec.kernels.sources_tag` of the kernels, the layout and
+    the step as a closure value, so editing any of them recompiles instead of
+    loading stale code. (Explicit arguments, not ``*args``: the steps are
+    inlined into the wrappers.)
     """
     global _FAST
     if _FAST is None:
         from numba import njit
 
+        import declab.dec.kernels
+        import declab.dec.layout
+        import declab.dec.step
+
+        tag = sources_tag(declab.dec.kernels, declab.dec.layout, declab.dec.step)
+
+        def step(
+            k: int,
+            dt: float,
+            g: float,
+            P: Array,
+            S: Array,
+            B: Array,
+            W: Array,
+            sens: Array,
+            noise: Array,
+            sp: Array,
+            spd: Array,
+            R: Array,
+        ) -> None:  # pragma: no cover - runs compiled
+            if tag == 0:  # never true; ties the cache entry to the sources
+                raise AssertionError("unreachable")
+            chain_step(k, dt, g, P, S, B, W, sens, noise, sp, spd, R)
+
+        def finish(
+            P: Array,
+            R: Array,
+            q: Array,
+            qd: Array,
+            support_tilt: float,
+            fall_angle: float,
+            tau: Array,
+        ) -> int:  # pragma: no cover - runs compiled
+            if tag == 0:
+                raise AssertionError("unreachable")
+            return finish_step(P, R, q, qd, support_tilt, fall_angle, tau)
+
         fast = njit(cache=True, error_model="numpy")
-        _FAST = (fast(chain_step), fast(finish_step))
+        _FAST = (fast(step), fast(finish))
     return _FAST
 
 
