@@ -313,6 +313,14 @@ def main(argv: list[str] | None = None) -> int:
         + ", ".join(f"{k} {v:.0f}" for k, v in alone.items())
         + f"  ~ {intercept:.0f} + {slope:.0f} x joints"
     )
+    # What the sweep target leaves: trials/s at 0.9 x mj_step's means a whole
+    # trial at most 1 / 0.9 = 1.11 x mj_step, so everything the trial adds to
+    # the physics (controller, noise, recording, table, set-up) must fit in 0.11.
+    print(
+        "controller alone / mj_step: "
+        + ", ".join(f"{r.name} {alone[r.name] * 1e-3 / r.us(r.mj):.3f}" for r in results)
+        + f"  (a sweep at 0.9 x mj_step leaves {1 / 0.9 - 1:.3f} for all a trial adds)"
+    )
     ref_t = 2.0
     model = _model(SWEEP_CHAIN)
     t0 = time.perf_counter()
