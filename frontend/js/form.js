@@ -8,6 +8,10 @@
 // Module parameters are optional in the spec (null: the library default). The
 // form shows the default number and sends a field only once it is "set": loaded
 // from a preset that gives it, or changed by hand (marked with a dot).
+//
+// Every number's allowed range comes from the spec's JSON schema (schema.js),
+// in display units: the input's min/max, its hint, and a check when a value is
+// typed (the server checks again when the experiment is sent).
 
 import { get } from "./api.js";
 import { $, $$, h, nextId } from "./dom.js";
@@ -17,12 +21,14 @@ import {
   ESTIMATE_FIELDS,
   ESTIMATES,
   isProtocol,
+  N_LINKS_FIELD,
   NOISE_FIELDS,
   PROTOCOLS,
   SERVO_FIELDS,
   START_FIELD,
   TRIAL_FIELDS,
 } from "./fields.js";
+import { loadSpecSchema } from "./schema.js";
 
 const DEFAULT_SPEC = {
   name: "my-experiment",
@@ -74,8 +80,10 @@ export class ExperimentForm {
     this.form = form;
     this.onChange = onChange || (() => {});
     this.base = clone(DEFAULT_SPEC);
-    this.layout = null; // {joints, links, modules (defaults), ranges}
+    this.layout = null; // {joints, links, modules (defaults)}
     this.layoutKey = "";
+    this.schema = null; // SpecSchema: the allowed ranges
+    this.schemaError = "";
     form.setAttribute("novalidate", "");
     form.addEventListener("input", (e) => this._onInput(e));
     form.addEventListener("change", (e) => this._onInput(e));
@@ -84,10 +92,19 @@ export class ExperimentForm {
   // ------------------------------------------------------------ building
   async load(spec) {
     this.base = clone(spec);
-    await this._ensureLayout(spec.body || {});
+    await Promise.all([this._ensureSchema(), this._ensureLayout(spec.body || {})]);
     this._render(spec);
-    this.clearErrors();
     this.onChange();
+  }
+
+  async _ensureSchema() {
+    if (this.schema) return;
+    try {
+      this.schema = await loadSpecSchema();
+      this.schemaError = "";
+    } catch (err) {
+      this.schemaError = err.message || String(err);
+    }
   }
 
   async reset() {
@@ -103,7 +120,7 @@ export class ExperimentForm {
       const base = await get("/ui/body-layout", { chain: "humanoid" });
       const modules = {};
       links.forEach((l, i) => (modules[l.joint] = base.modules[["ankle", "knee", "hip"][Math.min(i, 2)]]));
-      this.layout = { joints: links.map((l) => l.joint), links: links.map((l) => l.name), modules, ranges: base.ranges };
+      this.layout = { joints: links.map((l) => l.joint), links: links.map((l) => l.name), modules };
     } else {
       this.layout = await get("/ui/body-layout", { chain, n_links: body.n_links || 3 });
     }
@@ -112,7 +129,16 @@ export class ExperimentForm {
 
   _render(spec) {
     const f = this.form;
+    const schemaError = this.schemaError
+      ? h(
+          "div",
+          { class: "launch-errors", id: "schema-error", role: "alert" },
+          h("strong", {}, "The allowed ranges could not be loaded."),
+          ` The server's spec schema (/openapi.json) did not load: ${this.schemaError}. The form cannot check the values you type; the server still checks them when you run the experiment. Reload the page to try again.`,
+        )
+      : null;
     f.replaceChildren(
+      ...(schemaError ? [schemaError] : []),
       this._section("Experiment", "sec-experiment", [
         this._text("name", "Name", spec.name || "experiment", "letters, digits, _ . -"),
         this._text("tags", "Tags", (spec.tags || []).join(", "), "comma-separated, for searching"),
@@ -127,6 +153,7 @@ export class ExperimentForm {
         closed: true,
       }),
     );
+    this.checkRanges();
   }
 
   _section(title, id, children, { hint, closed } = {}) {
@@ -143,7 +170,7 @@ export class ExperimentForm {
     const chains = [...BODY_CHAINS];
     if (body.chain === "custom") chains.push(["custom", "Custom links (from the loaded spec)"]);
     const chain = this._select("body.chain", "Body", chains, body.chain || "humanoid");
-    const nLinks = this._number("body.n_links", { label: "Links", unit: "", min: 1, max: 6, slider: [1, 6], step: 1, integer: true }, body.n_links ?? 3);
+    const nLinks = this._number("body.n_links", N_LINKS_FIELD, body.n_links ?? N_LINKS_FIELD.value);
     nLinks.hidden = (body.chain || "humanoid") !== "n_link";
     $("select", chain).addEventListener("change", () => this._rebuildForBody());
     $("input[type=number]", nLinks).addEventListener("change", () => this._rebuildForBody());
@@ -194,9 +221,10 @@ export class ExperimentForm {
       if (d.kind === "select") return this._select(path, d.label, d.options.map((o) => [o, String(o)]), s[d.key] ?? d.value, true);
       if (d.kind === "link") return this._select(path, d.label, this.layout.links.map((l) => [l, l]), s[d.key] ?? this.layout.links.at(-1));
       if (d.kind === "joint") return this._select(path, d.label, this.layout.joints.map((j) => [j, j]), s[d.key] ?? this.layout.joints.at(-1));
-      return this._number(path, d, s[d.key] === undefined ? d.value : s[d.key]);
+      // The spec names a stimulus field by its index and protocol (the union's tag).
+      return this._number(path, d, s[d.key] === undefined ? d.value : s[d.key], `stimuli.${i}.${s.protocol}.${d.key}`);
     });
-    const start = this._number(`stimuli.${i}.start_s`, START_FIELD, s.start_s ?? 0);
+    const start = this._number(`stimuli.${i}.start_s`, START_FIELD, s.start_s ?? 0, `stimuli.${i}.${s.protocol}.start_s`);
     const remove = h(
       "button",
       { type: "button", class: "btn-small btn-quiet", "aria-label": `Remove stimulus ${i + 1}`, onclick: () => this._editStimuli((arr) => arr.splice(i, 1)) },
@@ -217,11 +245,10 @@ export class ExperimentForm {
     return this.layout.joints.map((joint, index) => {
       const given = modules[joint] || {};
       const defaults = this.layout.modules[joint];
-      const ranges = this.layout.ranges;
       const servo = SERVO_FIELDS.map((d) =>
         this._number(
           `controller.modules.${joint}.${d.key}`,
-          { ...d, ...rangeOf(ranges.module[d.key], d.scale), optional: true, defaultValue: defaults[d.key] },
+          { ...d, optional: true, defaultValue: defaults[d.key] },
           given[d.key],
         ),
       );
@@ -245,7 +272,7 @@ export class ExperimentForm {
         const rows = ESTIMATE_FIELDS.map((d) =>
           this._number(
             `controller.modules.${joint}.${key}.${d.key}`,
-            { ...d, unit: d.unit === null ? thresholdUnit : d.unit, ...rangeOf(ranges.estimate[d.key], 1), optional: true, defaultValue: dft[d.key] },
+            { ...d, unit: d.unit === null ? thresholdUnit : d.unit, optional: true, defaultValue: dft[d.key] },
             g[d.key],
           ),
         );
@@ -310,13 +337,19 @@ export class ExperimentForm {
   }
 
   /**
-   * A number with a slider: `d` = {label, unit, min, max, slider:[lo,hi], step,
-   * scale, integer, optional, defaultValue}; `value` in spec units (null/undefined:
-   * the default, not set).
+   * A number with a slider: `d` = {label, unit, slider:[lo,hi], step, scale,
+   * integer, optional, defaultValue}; `value` in spec units (null/undefined:
+   * the default, not set). `loc`: the field's path in the spec's schema, where
+   * its allowed range is read (the form path, but for a stimulus's protocol).
    */
-  _number(path, d, value) {
+  _number(path, d, value, loc = path) {
     const id = nextId();
     const scale = d.scale ?? 1;
+    const bounds = this._displayBounds(loc, scale);
+    const range = bounds ? rangeText(bounds, d.unit) : "";
+    // A scaled field also names its range in spec units (kp_mgh 0 to 20).
+    const specText = bounds && scale !== 1 ? rangeText(this.schema.boundsAt(loc), "") : "";
+    const specRange = specText ? `${loc.split(".").at(-1)} ${specText} in the spec` : "";
     const explicit = value !== undefined && value !== null;
     const specValue = explicit ? value : (d.defaultValue ?? d.value);
     // A default is shown to 4 digits (it is not sent unless changed); a set value exactly.
@@ -328,8 +361,8 @@ export class ExperimentForm {
       name: path,
       inputmode: "decimal",
       step: d.integer ? 1 : "any",
-      min: d.min ?? null,
-      max: d.max ?? null,
+      min: bounds?.min ?? null,
+      max: bounds?.max ?? null,
       value: shown,
       placeholder: d.optional && specValue === null ? "none" : null,
       "data-path": path,
@@ -337,6 +370,10 @@ export class ExperimentForm {
       "data-integer": d.integer ? "1" : null,
       "data-optional": d.optional ? "1" : null,
       "data-explicit": explicit && d.optional ? "1" : null,
+      "data-min-exclusive": bounds?.minExclusive ? "1" : null,
+      "data-max-exclusive": bounds?.maxExclusive ? "1" : null,
+      "data-label": d.label,
+      "data-range": range ? `${range}${specRange ? ` (${specRange})` : ""}` : null,
       "aria-describedby": `${id}-hint ${id}-err`,
     });
     const controls = [number];
@@ -353,16 +390,29 @@ export class ExperimentForm {
       });
       controls.unshift(slider);
     }
-    const range =
-      d.min !== undefined && d.max !== undefined ? `allowed ${round(d.min)} to ${round(d.max)}${d.unit ? ` ${d.unit}` : ""}` : "";
+    const allowed = this.schemaError ? "allowed range unknown" : range ? `allowed ${range}` : "";
     const dflt = d.optional && d.defaultValue !== undefined && d.defaultValue !== null ? `default ${round4(d.defaultValue * scale)}` : "";
     const wrap = this._wrap(path, d.label, h("div", { class: "inputs" }, controls), {
       unit: d.unit,
-      hint: [dflt, range].filter(Boolean).join(" · "),
+      hint: [dflt, allowed].filter(Boolean).join(" · "),
       id,
     });
     if (d.optional) wrap.classList.toggle("is-set", explicit);
     return wrap;
+  }
+
+  /** The schema's bounds of `loc` in display units (null: no schema or no such field). */
+  _displayBounds(loc, scale) {
+    if (!this.schema) return null;
+    const b = this.schema.boundsAt(loc);
+    if (b === undefined) {
+      console.warn(`the spec's schema has no field ${loc}; its allowed range is unknown`);
+      return null;
+    }
+    const out = { ...b };
+    if (b.min !== undefined) out.min = roundSpec(b.min * scale);
+    if (b.max !== undefined) out.max = roundSpec(b.max * scale);
+    return out;
   }
 
   _onInput(e) {
@@ -371,11 +421,17 @@ export class ExperimentForm {
       const number = document.getElementById(el.dataset.sliderFor);
       number.value = el.value;
       this._markSet(number);
+      this.clearError(number);
+      if (e.type === "change") this.checkRange(number);
     } else if (el.dataset.path) {
       const slider = $(`input[data-slider-for="${el.id}"]`, this.form);
       if (slider && el.value !== "") slider.value = el.value;
       this._markSet(el);
-      if (el.type === "number") this.clearError(el);
+      if (el.type === "number") {
+        this.clearError(el);
+        // Checked once the value is committed (blur, Enter), not at every key.
+        if (e.type === "change") this.checkRange(el);
+      }
     }
     this.onChange();
   }
@@ -447,20 +503,41 @@ export class ExperimentForm {
         unplaced.push({ ...err, path });
         continue;
       }
-      const { field, input } = target;
-      const box = target.box || $(".field-error", field) || field.appendChild(h("p", { class: "field-error" }));
-      box.textContent = messageFor(err, input);
-      box.hidden = false;
-      field.classList.add("has-error");
-      if (input) input.setAttribute("aria-invalid", "true");
-      for (let d = field.closest("details"); d; d = d.parentElement?.closest("details")) d.open = true;
-      first = first || input || field;
+      this._markError(target, messageFor(err, target.input));
+      first = first || target.input || target.field;
     }
     if (first) {
       first.scrollIntoView({ block: "center" });
       first.focus?.({ preventScroll: true });
     }
     return unplaced;
+  }
+
+  _markError({ field, input, box }, text) {
+    box = box || $(".field-error", field) || field.appendChild(h("p", { class: "field-error" }));
+    box.textContent = text;
+    box.hidden = false;
+    field.classList.add("has-error");
+    if (input) input.setAttribute("aria-invalid", "true");
+    for (let d = field.closest("details"); d; d = d.parentElement?.closest("details")) d.open = true;
+  }
+
+  /**
+   * Check a number against its allowed range (the input's min/max, from the
+   * spec's schema) and show the problem next to it. Returns whether it is in range.
+   */
+  checkRange(input) {
+    const problem = rangeProblem(input);
+    if (problem) this._markError({ field: input.closest(".field"), input }, problem);
+    return !problem;
+  }
+
+  /** Check every shown number; true when all are in range. */
+  checkRanges() {
+    return $$("input[type=number][data-path]", this.form)
+      .filter((el) => !el.closest("[hidden]") && (!el.dataset.optional || el.dataset.explicit))
+      .map((el) => this.checkRange(el))
+      .every(Boolean);
   }
 
   _fieldFor(path) {
@@ -522,9 +599,25 @@ function messageFor(err, input) {
   return msg;
 }
 
-function rangeOf(r, scale = 1) {
-  if (!r) return {};
-  return { min: r.min !== undefined ? r.min * scale : undefined, max: r.max !== undefined ? r.max * scale : undefined };
+/** "0 to 20 deg", "more than 0, at most 10 Hz", "at least 0" ("": no bounds). */
+function rangeText(b, unit) {
+  const lo = b.min === undefined ? "" : `${b.minExclusive ? "more than" : "at least"} ${b.min}`;
+  const hi = b.max === undefined ? "" : `${b.maxExclusive ? "less than" : "at most"} ${b.max}`;
+  const text = lo && hi && !b.minExclusive && !b.maxExclusive ? `${b.min} to ${b.max}` : [lo, hi].filter(Boolean).join(", ");
+  return text && unit ? `${text} ${unit}` : text;
+}
+
+/** Why a number input's value is out of its range (its min/max attributes), or "". */
+function rangeProblem(input) {
+  const text = input.value.trim();
+  if (text === "" || !input.dataset.range) return "";
+  const v = Number(text);
+  const min = input.min === "" ? undefined : Number(input.min);
+  const max = input.max === "" ? undefined : Number(input.max);
+  const low = min !== undefined && (input.dataset.minExclusive ? v <= min : v < min);
+  const high = max !== undefined && (input.dataset.maxExclusive ? v >= max : v > max);
+  if (Number.isFinite(v) && !low && !high) return "";
+  return `${input.dataset.label || input.dataset.path}: ${text} is outside the allowed range, ${input.dataset.range}.`;
 }
 
 const round = (v) => Number(Number(v).toPrecision(6));

@@ -4,21 +4,18 @@ DEC module's defaults, in the spec's edge units.
 The spec leaves a module parameter ``None`` to mean "the library default"; a
 form needs the number itself. This reads it from :mod:`declab.dec.params`
 (the one place the defaults live) and converts it with :mod:`declab.units`.
-It also lists the allowed range of every control, from
-:class:`declab.spec.ModuleSpec` and :class:`declab.spec.EstimateSpec`.
+(The allowed ranges the form reads from the spec's schema, ``/openapi.json``.)
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from pydantic import BaseModel
-
 from declab.dec.params import ESTIMATES, EstimateParams, default_module_params
-from declab.spec import BodySpec, EstimateSpec, ModuleSpec
+from declab.spec import BodySpec
 from declab.units import to_deg
 
-__all__ = ["body_layout", "control_ranges", "module_defaults"]
+__all__ = ["body_layout", "module_defaults"]
 
 _N_LINKS = {"sip": 1, "dip": 2, "humanoid": 3}
 
@@ -72,22 +69,3 @@ def _estimate(e: EstimateParams) -> dict[str, Any]:
 def _round(x: float) -> float:
     """Drop float noise from unit conversions (0.18000000000000002 -> 0.18)."""
     return round(x, 9)
-
-
-def control_ranges() -> dict[str, dict[str, dict[str, float]]]:
-    """``{"module": {field: {min, max}}, "estimate": {...}}`` from the spec's bounds."""
-    return {"module": _ranges(ModuleSpec), "estimate": _ranges(EstimateSpec)}
-
-
-def _ranges(model: type[BaseModel]) -> dict[str, dict[str, float]]:
-    out: dict[str, dict[str, float]] = {}
-    for name, info in model.model_fields.items():
-        bounds: dict[str, float] = {}
-        for item in info.metadata:
-            for attr, key in (("ge", "min"), ("gt", "min"), ("le", "max"), ("lt", "max")):
-                value = getattr(item, attr, None)
-                if value is not None:
-                    bounds[key] = float(value)
-        if bounds:
-            out[name] = bounds
-    return out

@@ -6,7 +6,7 @@
   (ports, so the browser combines them with the host it used), or ``null``;
 * ``GET /ui/body-layout``: a body's joints, links and every module's default
   parameters in spec units (the form needs the numbers that ``None`` stands
-  for), and the allowed ranges of the module controls;
+  for; the allowed ranges it reads from ``/openapi.json``, the spec's schema);
 * ``GET /ui/reference-frf``: the shipped human reference FRF (gain, phase per
   segment and frequency), for the Bode plot's reference band;
 * the static files of ``frontend/`` at ``/`` (``index.html`` for ``/``).
@@ -25,7 +25,7 @@ from fastapi import FastAPI, HTTPException, Query
 from fastapi.staticfiles import StaticFiles
 from pydantic import ValidationError
 
-from declab.viewer.defaults import body_layout, control_ranges
+from declab.viewer.defaults import body_layout
 
 __all__ = ["FRONTEND_DIR", "mount_frontend"]
 
@@ -66,10 +66,9 @@ def mount_frontend(
         n_links: Annotated[int, Query(ge=1, le=6)] = 3,
     ) -> dict[str, Any]:
         try:
-            layout = body_layout({"chain": chain, "n_links": n_links})
+            return body_layout({"chain": chain, "n_links": n_links})
         except ValidationError as exc:
             raise HTTPException(422, exc.errors(include_url=False)) from None
-        return {**layout, "ranges": control_ranges()}
 
     @app.get("/ui/reference-frf", include_in_schema=False)
     def ui_reference_frf() -> dict[str, Any]:
