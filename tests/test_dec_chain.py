@@ -9,7 +9,7 @@ import pytest
 
 from declab.body import build_model, humanoid, n_link
 from declab.dec.chain import DecChain
-from declab.dec.layout import NR, W_CX, W_CZ, W_JUP, W_MUP
+from declab.dec.layout import NR, P_KP, W_CX, W_CZ, W_JUP, W_MUP
 from declab.dec.module import DecModule
 from declab.dec.ports import DownPort, Proprioception, UpPort, Vestibular
 from declab.dec.step import read_sensors
@@ -125,3 +125,16 @@ def test_unknown_joint_and_bad_gains_are_refused_by_name() -> None:
         DecChain(chain, {"hip": {"gravity": {"gain": -0.5}}})
     with pytest.raises(ParameterError, match="one of"):
         DecChain(chain, {"hip": {"stiffness": 1.0}})
+
+
+def test_a_chains_modules_work_on_its_shared_arrays() -> None:
+    """Each module of a chain holds its own row of the chain's arrays (its own
+    parameters), and refuses a row that holds another module's."""
+    chain = humanoid()
+    ctl = DecChain(chain, {"knee": {"kp": 0.5}}, fast=False)
+    for j, module in enumerate(ctl.modules):
+        assert module.arrays is ctl.arrays and module.index == j
+    assert ctl.modules[1].params.kp == 0.5
+    assert ctl.arrays.P[1, P_KP] == pytest.approx(0.5 * ctl.mgh[1])
+    with pytest.raises(ValueError, match="another module"):
+        ctl.modules[0].attach(ctl.arrays, 1)

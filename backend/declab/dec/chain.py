@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from declab.body.anthropometry import Chain
 from declab.dec.kernels import HAVE_NUMBA, com_above, sources_tag
 from declab.dec.layout import NNOISE0, NSENS0, P_MGH
-from declab.dec.module import ControllerArrays, DecModule, parameter_row
+from declab.dec.module import ControllerArrays, DecModule
 from declab.dec.params import ModuleParams, default_module_params
 from declab.dec.step import chain_step, finish_step
 from declab.errors import ParameterError, check_range
@@ -159,27 +159,21 @@ class DecChain:
         if self.fast and not HAVE_NUMBA:
             raise ParameterError("controller.fast", True, "False (numba is not installed)")
         mgh = upright_mgh(chain, g)
-        params: list[ModuleParams] = []
-        for j, joint in enumerate(chain.joint_names):
+        # Top link: its "length" for the pass down is the distance to the head.
+        lengths = [link.length for link in chain.links[:-1]] + [chain.head_height]
+        self.modules: list[DecModule] = []
+        for j, (link, joint) in enumerate(zip(chain.links, chain.joint_names, strict=True)):
             p = default_module_params(joint, j)
             o = overrides.get(joint)
             if isinstance(o, ModuleParams):
                 p = o
             elif o is not None:
                 p = p.with_updates(**dict(o))
-            p.validate(f"modules.{joint}")
-            params.append(p)
-        # Top link: its "length" for the pass down is the distance to the head.
-        lengths = [link.length for link in chain.links[:-1]] + [chain.head_height]
-        rows = [
-            parameter_row(p, link, lengths[j], float(mgh[j]), dt)
-            for j, (link, p) in enumerate(zip(chain.links, params, strict=True))
-        ]
-        self.arrays = ControllerArrays(np.vstack(rows))
-        self.modules = [
-            DecModule(link, p, float(mgh[j]), lengths[j], dt, g, self.arrays, j)
-            for j, (link, p) in enumerate(zip(chain.links, params, strict=True))
-        ]
+            self.modules.append(DecModule(link, p, float(mgh[j]), lengths[j], dt, g))  # validates
+        # One set of arrays for the chain: the modules' parameter rows stacked.
+        self.arrays = ControllerArrays(np.vstack([m.arrays.P for m in self.modules]))
+        for j, module in enumerate(self.modules):
+            module.attach(self.arrays, j)
         if self.fast:
             self._step, self._finish = _fast_functions()
         else:

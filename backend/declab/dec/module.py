@@ -113,6 +113,9 @@ class ControllerArrays:
 class DecModule:
     """One DEC module (servo + passive + four estimates) for one joint.
 
+    A module owns one-row arrays; a chain stacks its modules' rows into
+    shared arrays and hands each module its row (:meth:`attach`).
+
     Args:
         link: The link above the joint (the module controls it and, through the
             ports, everything above it).
@@ -120,8 +123,6 @@ class DecModule:
         mgh: ``m^UP g h`` of everything above the joint, upright, N m.
         length: Joint-to-next-joint length (top link: joint to head), m.
         dt: Control period, s.
-        arrays, index: Shared arrays of a chain and this module's row; by
-            default the module owns one-row arrays.
     """
 
     def __init__(
@@ -132,18 +133,19 @@ class DecModule:
         length: float,
         dt: float,
         g: float = GRAVITY,
-        arrays: ControllerArrays | None = None,
-        index: int = 0,
     ) -> None:
         params.validate(f"modules.{link.joint}")
         self.link, self.params, self.dt, self.g = link, params, dt, g
-        row = parameter_row(params, link, length, mgh, dt)
-        if arrays is None:
-            arrays, index = ControllerArrays(row[None, :]), 0
-        else:
-            arrays.P[index] = row
-        self.arrays, self.index = arrays, index
+        self.arrays = ControllerArrays(parameter_row(params, link, length, mgh, dt)[None, :])
+        self.index = 0
         self.k = 0
+
+    def attach(self, arrays: ControllerArrays, index: int) -> None:
+        """Work on row ``index`` of a chain's shared ``arrays`` from now on
+        (that row's parameters must be this module's: ``arrays.P[index]``)."""
+        if not np.array_equal(arrays.P[index], self.arrays.P[self.index]):
+            raise ValueError(f"row {index} of the arrays holds another module's parameters")
+        self.arrays, self.index = arrays, index
 
     @property
     def joint(self) -> str:
