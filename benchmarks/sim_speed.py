@@ -193,8 +193,11 @@ def _controller_steps(nsteps: int, dt: float, g: float, *arrays: Any) -> None:
         finish_step(P, R, q, q, 0.0, 1.0, tau)
 
 
+# Without reference counting, as in the control callback (whose arrays are
+# views of raw memory): numba would add an atomic increment and decrement per
+# array and step here, which the callback does not pay.
 _controller_loop = compiled(
-    _controller_steps, declab.dec.kernels, declab.dec.layout, declab.dec.step
+    _controller_steps, declab.dec.kernels, declab.dec.layout, declab.dec.step, refcount=False
 )
 
 

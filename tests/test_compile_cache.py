@@ -15,6 +15,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+import numpy as np
 import pytest
 
 import declab.dec.kernels
@@ -78,3 +79,26 @@ def test_the_callback_carries_the_tag_of_everything_it_compiles_in() -> None:
 @jitable
 def _twice(x: float) -> float:
     return 2.0 * x
+
+
+@jitable
+def _scale_rows(out: Any, a: Any, factor: float) -> None:
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            out[i, j] = factor * a[i, j]
+
+
+def test_compiled_without_reference_counts_computes_the_same() -> None:
+    """``refcount=False`` (no numba NRT, as in the control callback) is a
+    separate cache entry and gives the interpreted result."""
+    a = np.arange(12.0).reshape(3, 4)
+    with_counts, without = np.empty_like(a), np.empty_like(a)
+    compiled(_scale_rows, declab.dec.kernels)(with_counts, a, 1.5)
+    compiled(_scale_rows, declab.dec.kernels, refcount=False)(without, a, 1.5)
+    expected = np.empty_like(a)
+    _scale_rows(expected, a, 1.5)
+    np.testing.assert_array_equal(with_counts, expected)
+    np.testing.assert_array_equal(without, expected)
+    assert compiled(_scale_rows, declab.dec.kernels, refcount=False) is not compiled(
+        _scale_rows, declab.dec.kernels
+    )

@@ -426,9 +426,14 @@ if HAVE_NUMBA:
         """The int64 array at ``ctx[slot]``."""
         return carray(_ptr(ctx[slot]), shape, np.int64)
 
-    @njit(error_model="numpy")
+    @njit(error_model="numpy", inline="always")
     def _physics_step(ctx: Any) -> None:  # pragma: no cover - runs compiled only
-        """Everything the reference loop does between ``mj_step1`` and ``mj_step2``."""
+        """Everything the reference loop does between ``mj_step1`` and ``mj_step2``.
+
+        Inlined into the callback, as everything it calls per step is
+        (:func:`~declab.dec.kernels.jitable_inline`): a call would count
+        references to ``ctx`` each step.
+        """
         k = ctx[X_K]
         steps = ctx[X_STEPS]
         sensordata = _f64(ctx, A_SENSORDATA, 0, (ctx[X_NSENSORDATA],))

@@ -63,10 +63,13 @@ def jitable(func: F) -> F:
 def jitable_inline(func: F) -> F:
     """As :func:`jitable`, and inlined into its compiled callers (numba IR inlining).
 
-    For the per-module step functions: passed as arguments, each array costs
-    about nine machine words and reference counting per call, so a call cost
-    as much as the module's math; inlined, the compiled chain step takes about
-    half the time. Interpreted, nothing changes.
+    For everything the control callback calls once per step or more (the
+    module steps, the sensor noise, the normal deviates): passed as
+    arguments, each array costs about nine machine words and a reference
+    count increment and decrement per call (an opaque call, around which
+    every live floating-point register is spilled), so a call cost as much as
+    the module's math; inlined, the compiled chain step takes about half the
+    time. Interpreted, nothing changes.
     """
     if HAVE_NUMBA:
         return _register_jitable(inline="always")(func)
@@ -91,7 +94,7 @@ def sources_tag(*modules: Any) -> int:
 
 
 @functools.cache
-def compiled(func: F, *modules: ModuleType) -> F:
+def compiled(func: F, *modules: ModuleType, refcount: bool = True) -> F:
     """``func`` (a :func:`jitable` function, not :func:`jitable_inline`: numba
     cannot inline a call with ``*args``) compiled by numba, once per process.
 
@@ -99,6 +102,12 @@ def compiled(func: F, *modules: ModuleType) -> F:
     cached on disk, keyed on the sources of ``func``'s own module and of
     ``modules`` (:func:`sources_tag`: the files of the functions it calls,
     which numba's cache would not notice). Without numba, ``func`` itself.
+
+    ``refcount=False`` compiles without numba's reference counting (its NRT):
+    for a loop over the controller's arrays that allocates none, as the
+    control callback's arrays (views of raw memory) carry no count either.
+    With it, every array an inlined step touches costs an atomic increment
+    and decrement per iteration: more than half of the chain step's time.
     """
     if not HAVE_NUMBA:  # pragma: no cover - numba is a dependency
         return func
@@ -111,7 +120,8 @@ def compiled(func: F, *modules: ModuleType) -> F:
             raise AssertionError("unreachable")
         return func(*args)
 
-    dispatcher: Any = njit(cache=True, error_model="numpy")(run)
+    options: dict[str, Any] = {} if refcount else {"_nrt": False}
+    dispatcher: Any = njit(cache=True, error_model="numpy", **options)(run)
     return dispatcher
 
 
