@@ -80,7 +80,7 @@ from numpy.typing import NDArray
 
 from declab.body.model import USERDATA_SIZE, BodyModel, SupportDrive
 from declab.dec.chain import DecChain
-from declab.dec.kernels import HAVE_NUMBA, jitable, sources_tag
+from declab.dec.kernels import HAVE_NUMBA, jitable, jitable_inline, sources_tag
 from declab.dec.layout import NCH, NP, NR, NS, NW, STATUS_OK
 from declab.dec.step import chain_step, finish_step
 from declab.sensors import NoiseGenerator, noise_step
@@ -181,7 +181,7 @@ def support_force(
     return mass * (acc + kp * (pos - q) + kd * (vel - v))
 
 
-@jitable
+@jitable_inline
 def apply_pushes(
     force: Array,
     height: Array,
