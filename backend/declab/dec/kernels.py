@@ -107,7 +107,7 @@ def compiled(func: F, *modules: ModuleType, refcount: bool = True) -> F:
     for a loop over the controller's arrays that allocates none, as the
     control callback's arrays (views of raw memory) carry no count either.
     With it, every array an inlined step touches costs an atomic increment
-    and decrement per iteration: more than half of the chain step's time.
+    and decrement per iteration: about half of the chain step's time.
     """
     if not HAVE_NUMBA:  # pragma: no cover - numba is a dependency
         return func
