@@ -13,11 +13,11 @@ from numba import cfunc, types
 
 from declab import fastloop
 from declab.body import build_model, humanoid, n_link
-from declab.body.model import SupportDrive
+from declab.body.model import SupportDrive, support_force
 from declab.dec.chain import DecChain
 from declab.dec.layout import STATUS_OK
 from declab.errors import ParameterError
-from declab.fastloop import FastLoopUnavailableError, LoopSetup, run_fast, support_force
+from declab.fastloop import FastLoopUnavailableError, LoopSetup, run_fast
 from declab.protocols import Push, SupportTiltSine, SupportTranslationSine
 from declab.protocols.base import StimulusProfile
 from declab.sensors import SensorNoise, SensorReader

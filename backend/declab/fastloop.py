@@ -12,9 +12,9 @@ and to stop early after a fall).
 One source for the math. The callback runs the very functions the reference
 loop runs: the controller's :func:`~declab.dec.step.chain_step` and
 :func:`~declab.dec.step.finish_step`, and this module's :func:`apply_pushes`
-and :func:`support_force` (the latter mirrors
-:meth:`declab.body.model.SupportDrive.force` term by term); compiled here,
-interpreted there. MuJoCo calls the control callback at the point where the
+and :func:`~declab.body.model.support_force` (which
+:meth:`~declab.body.model.SupportDrive.force` applies to both support
+joints); compiled here, interpreted there. MuJoCo calls the control callback at the point where the
 reference loop runs its controller (after the position and velocity stages,
 before actuation), so the two loops agree to rounding; the tests hold them to
 1e-9 in every recorded column.
@@ -78,7 +78,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from declab.body.model import USERDATA_SIZE, BodyModel, SupportDrive
+from declab.body.model import USERDATA_SIZE, BodyModel, SupportDrive, support_force
 from declab.dec.chain import DecChain
 from declab.dec.kernels import HAVE_NUMBA, jitable, jitable_inline, sources_tag
 from declab.dec.layout import NCH, NP, NR, NS, NW, STATUS_OK
@@ -96,7 +96,6 @@ __all__ = [
     "layout",
     "progress_interval",
     "run_fast",
-    "support_force",
     "unavailable_reason",
 ]
 
@@ -170,17 +169,6 @@ class FastLoopUnavailableError(RuntimeError):
 
 
 # ------------------------------------------------ kernels shared by both loops
-@jitable
-def support_force(
-    acc: float, pos: float, vel: float, kp: float, kd: float, q: float, v: float, mass: float
-) -> float:
-    """Generalised force on one support joint (N or N m), as
-    :meth:`~declab.body.model.SupportDrive.force` computes it: the commanded
-    feed-forward acceleration ``acc`` plus a PD on the tracking error of
-    position ``pos`` and velocity ``vel``, times the mass-matrix diagonal."""
-    return mass * (acc + kp * (pos - q) + kd * (vel - v))
-
-
 @jitable_inline
 def apply_pushes(
     force: Array,

@@ -30,15 +30,17 @@ context block.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
 from declab.body.anthropometry import Chain
+from declab.dec.kernels import jitable
 from declab.units import GRAVITY
 
-__all__ = ["USERDATA_SIZE", "BodyModel", "SupportDrive", "build_model"]
+__all__ = ["USERDATA_SIZE", "BodyModel", "SupportDrive", "build_model", "support_force"]
 
 #: Armature of the support joints (kg for the slide, kg m^2 for the tilt): four
 #: orders of magnitude above the body, so the body's reaction barely moves it.
@@ -251,13 +253,21 @@ class SupportDrive:
         self, k: int, q: NDArray[np.float64], v: NDArray[np.float64], mass: NDArray[np.float64]
     ) -> NDArray[np.float64]:
         """Generalised force (N, N m) at step ``k`` for support state ``q``, ``v`` (2,)."""
-        a = (
-            self.acceleration[k]
-            + self.kp * (self.position[k] - q)
-            + self.kd * (self.velocity[k] - v)
+        out: NDArray[np.float64] = support_force(
+            self.acceleration[k], self.position[k], self.velocity[k], self.kp, self.kd, q, v, mass
         )
-        out: NDArray[np.float64] = mass * a
         return out
+
+
+@jitable
+def support_force(
+    acc: Any, pos: Any, vel: Any, kp: float, kd: float, q: Any, v: Any, mass: Any
+) -> Any:
+    """Generalised force on a support joint (N or N m): the commanded
+    feed-forward acceleration ``acc`` plus a PD on the tracking error of
+    position ``pos`` and velocity ``vel``, times the mass-matrix diagonal.
+    Scalars (the fast loop's callback) or arrays (:meth:`SupportDrive.force`)."""
+    return mass * (acc + kp * (pos - q) + kd * (vel - v))
 
 
 def _inertial(body: mujoco.MjsBody, mass: float, ipos: list[float], inertia: list[float]) -> None:
