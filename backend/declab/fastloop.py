@@ -80,7 +80,7 @@ from numpy.typing import NDArray
 
 from declab.body.model import USERDATA_SIZE, BodyModel, SupportDrive, support_force
 from declab.dec.chain import DecChain
-from declab.dec.kernels import HAVE_NUMBA, jitable, jitable_inline, sources_tag
+from declab.dec.kernels import HAVE_NUMBA, compiled, jitable, jitable_inline, sources_tag
 from declab.dec.layout import NCH, NP, NR, NS, NW, STATUS_OK
 from declab.dec.step import chain_step, finish_step
 from declab.sensors import NoiseGenerator, noise_step
@@ -875,15 +875,19 @@ def run_fast(s: LoopSetup, progress: Progress | None = None) -> tuple[int, int]:
                     progress(done / s.steps)
         finally:
             userdata[:] = 0
-            # The steps after the last full staging block.
+            # The steps after the last full staging block, as the callback copies a full one.
             last = int(ctx[X_K])
-            start = last - last % STAGE
-            ncols = s.rec.table.shape[0]
-            block = stage[: last - start].T
-            s.rec.table[rows[rows < ncols], start:last] = block[rows < ncols]
-            s.rec.units[rows[rows >= ncols] - ncols, start:last] = block[rows >= ncols]
+            _flush()(stage, rows, s.rec.table, s.rec.units, last - last % STAGE, last % STAGE)
             del keep
     return int(ctx[X_STATUS]), int(ctx[X_K])
+
+
+def _flush() -> Callable[..., None]:
+    """:func:`flush_stage`, compiled once (cached on disk with its sources)."""
+    import declab.streaming
+
+    flush: Callable[..., None] = compiled(flush_stage, declab.streaming)
+    return flush
 
 
 def _end_diverged(s: LoopSetup, ctx: IntArray, warnings: list[int]) -> None:
