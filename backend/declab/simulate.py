@@ -66,7 +66,6 @@ from declab.fastloop import (
     apply_pushes,
     progress_interval,
     run_fast,
-    unavailable_reason,
 )
 from declab.protocols.base import Stimulus, StimulusProfile
 from declab.sensors import NOISE_GENERATOR, SensorNoise, SensorReader
@@ -192,7 +191,9 @@ def simulate(
         push_body=push_body,
         rec=_recording(model, names, steps),
     )
-    used = _choose_engine(engine, model, controller)
+    # The fast loop checks that it can run here before its first step; where
+    # it cannot, "auto" falls back to the reference loop below.
+    used = "reference" if engine == "reference" or not controller.fast else "fast"
     if live is not None:
         progress = _with_snapshots(progress, live, model, setup.data)
     status, last = STATUS_OK, 0
@@ -253,25 +254,12 @@ def simulate(
     return Trial(data=data, metadata=meta)
 
 
-def _choose_engine(engine: Engine, model: BodyModel, controller: DecChain) -> str:
-    """The engine that runs: ``engine``, or for ``auto`` the fast one when it can."""
-    if engine == "reference" or (engine == "auto" and not controller.fast):
-        return "reference"
-    reason = unavailable_reason(model)
-    if reason is None:
-        return "fast"
-    if engine == "fast":
-        raise FastLoopUnavailableError(reason)
-    _warn_fallback(reason)
-    return "reference"
-
-
 def _warn_fallback(reason: str) -> None:
     warnings.warn(
         f"declab: the fast simulation loop is unavailable ({reason}); "
         "running the Python reference loop",
         RuntimeWarning,
-        stacklevel=4,
+        stacklevel=3,  # simulate's caller
     )
 
 
