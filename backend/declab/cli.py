@@ -17,6 +17,8 @@ from declab.errors import ParameterError
 
 if TYPE_CHECKING:
     from declab.fit import FitProgress
+    from declab.spec import ExperimentSpec
+    from declab.trial import Trial
 
 __all__ = ["main"]
 
@@ -43,31 +45,74 @@ def _progress_bar(label: str) -> Callable[[float], None]:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from declab.analysis.report import write_report
+    if args.server:
+        return _run_on_server(args)
     from declab.experiment import run_experiment
-    from declab.figures import paper_fig3, paper_fig4, trace_figure
     from declab.spec import load_spec
-    from declab.trial_io import write_trial
 
     out = Path(args.out)
     for preset in args.presets:
         spec = load_spec(preset)
         fast = None if args.path == "auto" else args.path == "fast"
         trial = run_experiment(spec, progress=_progress_bar(spec.name), fast=fast)
-        parquet = write_trial(trial, out / f"{spec.name}.parquet")
-        draw = {"paper_fig3": paper_fig3, "paper_fig4": paper_fig4}.get(spec.figure, trace_figure)
-        png = draw(trial, out / f"{spec.name}.png")
-        summary: dict[str, Any] = {
-            "preset": spec.name,
-            "outcome": trial.outcome,
-            "fall_time": trial.fall_time,
-            "parquet": str(parquet),
-            "figure": str(png),
-        }
-        if any(s.protocol.endswith("_prts") for s in spec.stimuli):
-            summary.update(_report_summary(write_report(trial, out, traces=False)))
-        print(json.dumps(summary))
+        print(json.dumps(_write_run_outputs(spec, trial, out)))
     return 0
+
+
+def _write_run_outputs(spec: ExperimentSpec, trial: Trial, out: Path) -> dict[str, Any]:
+    """Write a preset's trial (Parquet), its figure (PNG) and, for a PRTS, its lab
+    report under ``out``; answers the one-line summary ``declab run`` prints."""
+    from declab.analysis.report import write_report
+    from declab.figures import paper_fig3, paper_fig4, trace_figure
+    from declab.trial_io import write_trial
+
+    parquet = write_trial(trial, out / f"{spec.name}.parquet")
+    draw = {"paper_fig3": paper_fig3, "paper_fig4": paper_fig4}.get(spec.figure, trace_figure)
+    png = draw(trial, out / f"{spec.name}.png")
+    summary: dict[str, Any] = {
+        "preset": spec.name,
+        "outcome": trial.outcome,
+        "fall_time": trial.fall_time,
+        "parquet": str(parquet),
+        "figure": str(png),
+    }
+    if any(s.protocol.endswith("_prts") for s in spec.stimuli):
+        summary.update(_report_summary(write_report(trial, out, traces=False)))
+    return summary
+
+
+def _run_on_server(args: argparse.Namespace) -> int:
+    """``declab run --server URL``: queue every preset on the lab server first (so
+    they run side by side), then wait for each with a progress bar, download its
+    trial and write the same files as a local run. A preset is a local TOML
+    path, or the name of a preset on the server. The API key comes from
+    ``$DECLAB_API_KEY``. Exit status 1 if any job failed or was cancelled."""
+    from declab.client import JobCancelledError, JobFailedError, Lab, LabError
+    from declab.spec import ExperimentSpec
+
+    out = Path(args.out)
+    status = 0
+    try:
+        with Lab(args.server) as lab:
+            specs = [ExperimentSpec.model_validate(lab.spec_json(p)) for p in args.presets]
+            handles = [lab.run(spec, wait=False) for spec in specs]
+            for spec, handle in zip(specs, handles, strict=True):
+                where = {"server": lab.url, "job_id": handle.job_id, "run_id": handle.run_id}
+                if args.no_wait:
+                    print(json.dumps({"preset": spec.name, **where}))
+                    continue
+                handle.wait(progress=True)
+                try:
+                    trial = handle.trial()
+                except (JobFailedError, JobCancelledError) as exc:
+                    print(f"declab: error: {spec.name}: {exc}", file=sys.stderr)
+                    status = 1
+                    continue
+                print(json.dumps({**_write_run_outputs(spec, trial, out), **where}))
+    except LabError as exc:
+        print(f"declab: error: {exc}", file=sys.stderr)
+        return 2
+    return status
 
 
 def _report_summary(report: dict[str, Any]) -> dict[str, Any]:
@@ -185,14 +230,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``declab`` command."""
     parser = argparse.ArgumentParser(prog="declab", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    run = sub.add_parser("run", help="run preset TOML files; write Parquet + PNG")
+    run = sub.add_parser(
+        "run", help="run preset TOML files (here or on a lab server); write Parquet + PNG"
+    )
     run.add_argument("presets", nargs="+", help="experiments/<name>.toml files")
     run.add_argument("--out", default="storage/results", help="output folder")
     run.add_argument(
         "--path",
         choices=("auto", "fast", "reference"),
         default="auto",
-        help="controller execution path (default: compiled when available)",
+        help="controller execution path (default: compiled when available; local runs only)",
+    )
+    run.add_argument(
+        "--server",
+        metavar="URL",
+        default=None,
+        help="send the presets to this lab server instead of running them here (a preset"
+        " may then also be a preset name on the server); API key: $DECLAB_API_KEY",
+    )
+    run.add_argument(
+        "--no-wait",
+        action="store_true",
+        help="with --server: print the job and run ids and return without waiting",
     )
     run.set_defaults(func=_cmd_run)
     ana = sub.add_parser(
