@@ -282,7 +282,15 @@ def test_a_fall_is_a_recorded_outcome_and_a_core_error_a_failed_job(client: Test
     push = {"protocol": "push", "amplitude_n": 2000, "duration_ms": 500, "start_s": 0.2}
     fell = submit(client, short_spec(duration_s=3.0, stimuli=[push]).model_dump(mode="json"))
     bad_link = {**push, "amplitude_n": 10, "link": "nolink"}
-    failed = submit(client, short_spec(stimuli=[bad_link]).model_dump(mode="json"))
+    refused = client.post("/api/runs", json=short_spec(stimuli=[bad_link]).model_dump(mode="json"))
+    assert refused.status_code == 422, refused.text
+    error = refused.json()["detail"][0]
+    assert error["loc"] == ["body", "stimuli", 0, "link"] and "hat" in error["allowed"]
+    # A spec that gets past the door (queued directly) fails in the worker, recorded.
+    (job_id,) = client.app.state.lab.queue.submit(  # type: ignore[attr-defined]
+        [short_spec(stimuli=[bad_link])], owner="local"
+    )
+    failed = {"job_id": job_id, "run_id": "run_" + job_id[len("job_") :]}
     jobs = wait_for_jobs(client, [fell["job_id"], failed["job_id"]])
     assert jobs[fell["job_id"]]["state"] == "done" and jobs[fell["job_id"]]["outcome"] == "fell"
     run = client.get(f"/api/runs/{fell['run_id']}").json()
@@ -311,9 +319,8 @@ def test_cancel_a_sweep(client: TestClient) -> None:
 def test_oversized_trace_answers_are_refused(
     client: TestClient, two_runs: list[dict[str, Any]], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from declab.server.routes import runs as runs_routes
-
-    monkeypatch.setattr(runs_routes, "MAX_TRACE_VALUES", 1_000)
+    settings = client.app.state.lab.settings  # type: ignore[attr-defined]
+    monkeypatch.setattr(settings, "max_trace_points", 1_000)
     url = f"/api/runs/{two_runs[0]['run_id']}/traces"
     r = client.get(url)
     assert r.status_code == 422 and "max_points" in r.text

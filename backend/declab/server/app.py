@@ -7,11 +7,13 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
+from fastapi.exceptions import RequestValidationError
 
 from declab.server.lab import Lab
 from declab.server.limits import BodySizeLimit
 from declab.server.routes import api_router
 from declab.server.settings import Settings
+from declab.server.validation import JsonGuard, validation_error_handler
 from declab.version import __version__
 
 __all__ = ["create_app"]
@@ -59,6 +61,9 @@ def create_app(
     )
     app.state.lab = the_lab
     app.include_router(api_router)
+    app.add_exception_handler(RequestValidationError, validation_error_handler)
+    # Starlette runs the last added middleware first: the size limit, then the JSON guard.
+    app.add_middleware(JsonGuard)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes)
     if (settings.frontend_dir / "index.html").is_file():
         from declab.viewer.mount import mount_frontend

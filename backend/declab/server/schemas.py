@@ -19,6 +19,7 @@ from declab.store.ids import RUN_ID_PATTERN
 __all__ = [
     "CompareRequest",
     "CompareResponse",
+    "ErrorMessage",
     "Health",
     "JobCreated",
     "JobLatest",
@@ -39,6 +40,13 @@ __all__ = [
 RunId = Annotated[str, Field(pattern=RUN_ID_PATTERN)]
 ColumnName = Annotated[str, Field(min_length=1, max_length=128)]
 Number = float | None
+
+
+class ErrorMessage(BaseModel):
+    """An error answer other than a validation error: what went wrong, in words."""
+
+    detail: str
+    run_id: str | None = Field(None, description="the run concerned, for a damaged run")
 
 
 class JobPublic(BaseModel):

@@ -1,6 +1,7 @@
 """The lab server's settings: one object, read from arguments or ``DECLAB_*`` variables.
 
-Every limit the server enforces (run duration, sweep size, request size) and
+Every limit the server enforces (run duration, sweep size, request size, the work
+budgets of a job and a sweep, the size of a trace answer) and
 every place it writes (data root, store URI) is a field here, so a deployment
 changes behaviour only through this object.
 """
@@ -98,6 +99,31 @@ class Settings(BaseSettings):
         default=1_000, ge=1, le=100_000, description="most points in one sweep"
     )
     max_request_bytes: int = Field(default=1_000_000, ge=1_024, le=100_000_000)
+    max_steps_per_job: int = Field(
+        default=600_000,
+        ge=1,
+        le=100_000_000,
+        description="most simulated steps (duration_s / dt_s) in one job: 600 s at 1 ms",
+    )
+    max_job_bytes: int = Field(
+        default=600_000_000,
+        ge=1_000,
+        le=1_000_000_000_000,
+        description="most bytes one run may store (samples x columns x 8, uncompressed)",
+    )
+    max_sweep_bytes: int = Field(
+        default=20_000_000_000,
+        ge=1_000,
+        le=100_000_000_000_000,
+        description="most bytes (the same estimate) all points of one sweep may store",
+    )
+    max_trace_points: int = Field(
+        default=5_000_000,
+        ge=1_000,
+        le=1_000_000_000,
+        description="most values (samples x columns) in one JSON or CSV traces or compare "
+        "answer; larger answers need decimation, fewer columns or format=parquet",
+    )
     host: str = "127.0.0.1"
     port: int = Field(default=8000, ge=0, le=65_535)
     auth: Literal["auto", "on", "off"] = Field(

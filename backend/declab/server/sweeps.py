@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import itertools
+import json
 import math
 import re
 from typing import Annotated, Any
@@ -36,6 +37,10 @@ PATH_PATTERN = r"^[A-Za-z0-9_]{1,64}(\.[A-Za-z0-9_]{1,64}){0,15}$"
 _PATH = re.compile(PATH_PATTERN)
 
 SweepValue = str | int | float | bool | None
+
+#: Largest magnitude of a random parameter's ``low``/``high`` (every spec field
+#: is far inside it; it keeps integer draws in int64 and ``high - low`` finite).
+RANDOM_BOUND = 1e15
 SweepPath = Annotated[str, Field(pattern=PATH_PATTERN, max_length=512)]
 
 
@@ -54,8 +59,8 @@ class RandomParameter(BaseModel):
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
-    low: float | None = None
-    high: float | None = None
+    low: float | None = Field(None, ge=-RANDOM_BOUND, le=RANDOM_BOUND)
+    high: float | None = Field(None, ge=-RANDOM_BOUND, le=RANDOM_BOUND)
     log: bool = False
     integer: bool = False
     choices: list[SweepValue] | None = Field(None, min_length=1, max_length=1_000)
@@ -178,7 +183,10 @@ def expand_sweep(request: SweepRequest, max_points: int) -> list[ExperimentSpec]
     base = request.base.model_dump(mode="json")
     grid_paths = list(request.grid)
     grid_points = list(itertools.product(*request.grid.values())) or [()]
-    draws = _draws(request.random) if request.random is not None else [{}]
+    try:
+        draws = _draws(request.random) if request.random is not None else [{}]
+    except (OverflowError, ValueError) as exc:
+        raise SweepError(("random", "parameters"), f"cannot draw the values: {exc}") from None
     specs: list[ExperimentSpec] = []
     for grid_values in grid_points:
         for draw in draws:
@@ -187,7 +195,8 @@ def expand_sweep(request: SweepRequest, max_points: int) -> list[ExperimentSpec]
                 set_path(point, path, value)
             index = len(specs)
             try:
-                specs.append(ExperimentSpec.model_validate(point))
+                # strict, as a submitted run: a grid value "5" for the seed is refused
+                specs.append(ExperimentSpec.model_validate_json(json.dumps(point), strict=True))
             except ValidationError as exc:
                 first = exc.errors()[0]
                 loc = ".".join(str(p) for p in first["loc"])

@@ -26,6 +26,7 @@ import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import metadata as importlib_metadata
+from pathlib import Path
 from typing import Any, Literal
 
 import pandas as pd
@@ -129,6 +130,10 @@ def worker_init(parent_pid: int | None = None, warm: bool = True) -> None:
                 os._exit(3)
 
     threading.Thread(target=watch, name="declab-parent-watchdog", daemon=True).start()
+    if not logging.getLogger().handlers:  # job tracebacks reach the server's output
+        logging.basicConfig(
+            level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s"
+        )
     if warm:
         import declab.experiment  # noqa: F401  (imported once per process)
 
@@ -235,18 +240,35 @@ def execute_job(task: JobTask) -> JobResult:
     except JobCancelled:
         return JobResult(task.job_id, task.attempt, "cancelled")
     except Exception as exc:
-        detail = "".join(traceback.format_exception(exc)[-20:])
-        return JobResult(task.job_id, task.attempt, "failed", error=f"{exc!r}\n{detail}")
+        return JobResult(task.job_id, task.attempt, "failed", error=_public_error(task, exc))
 
     try:
         record = _record(task, spec, trial)
     except Exception as exc:
-        detail = "".join(traceback.format_exception(exc)[-20:])
         return JobResult(
-            task.job_id, task.attempt, "failed", error=f"storing the run failed: {exc!r}\n{detail}"
+            task.job_id,
+            task.attempt,
+            "failed",
+            error="storing the run failed: " + _public_error(task, exc),
         )
     timings["total_s"] = time.perf_counter() - t0
     return JobResult(task.job_id, task.attempt, "done", record=record, timings=timings)
+
+
+def _public_error(task: JobTask, exc: BaseException) -> str:
+    """The error text a job shows: the exception's type and message, without the
+    traceback or server paths (those go to the server log, with the job id)."""
+    log.error(
+        "job %s attempt %s failed:\n%s",
+        task.job_id,
+        task.attempt,
+        "".join(traceback.format_exception(exc)),
+    )
+    text = f"{type(exc).__name__}: {exc}"
+    for root in {task.store_uri, str(Path(task.db_path).parent), str(Path.home())}:
+        if root and len(root) > 1:
+            text = text.replace(root, "<server>")
+    return text[:2_000]
 
 
 def _record(task: JobTask, spec: ExperimentSpec, trial: Trial) -> RunRecord:

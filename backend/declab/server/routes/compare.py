@@ -4,14 +4,14 @@ from __future__ import annotations
 
 from fastapi import APIRouter, HTTPException, status
 
-from declab.server.deps import CurrentUser, LabDep, invalid, not_found
+from declab.server.deps import CurrentUser, LabDep, error_responses, invalid, not_found
 from declab.server.schemas import CompareRequest, CompareResponse, ParameterDiff
 from declab.server.traces import common_grid, diff_parameters, json_values, resample, unknown
 from declab.store.runs import StoreError
 
 __all__ = ["router"]
 
-router = APIRouter(tags=["runs"])
+router = APIRouter(tags=["runs"], responses=error_responses(400, 401, 404, 413, 429, 500))
 
 
 @router.post("/compare", response_model=CompareResponse)

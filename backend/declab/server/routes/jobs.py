@@ -12,14 +12,14 @@ import anyio
 from fastapi import APIRouter, HTTPException, Path, Query, Request, status
 from fastapi.responses import StreamingResponse
 
-from declab.server.deps import CurrentUser, LabDep, forbid_unless_owner, not_found
+from declab.server.deps import CurrentUser, LabDep, error_responses, forbid_unless_owner, not_found
 from declab.server.jobs import JOB_ID_PATTERN, Job
 from declab.server.lab import Lab
 from declab.server.schemas import JobLatest, JobList, JobPublic
 
 __all__ = ["format_event", "router"]
 
-router = APIRouter(tags=["jobs"])
+router = APIRouter(tags=["jobs"], responses=error_responses(401, 403, 404, 409, 429))
 
 JobIdPath = Annotated[str, Path(pattern=JOB_ID_PATTERN, description="a job id")]
 

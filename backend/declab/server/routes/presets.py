@@ -6,14 +6,14 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, HTTPException, Path, status
 
-from declab.server.deps import CurrentUser, LabDep, not_found
+from declab.server.deps import CurrentUser, LabDep, error_responses, not_found
 from declab.server.presets import PRESET_NAME_PATTERN
 from declab.server.schemas import PresetError, PresetList, PresetSummary
 from declab.spec import ExperimentSpec
 
 __all__ = ["router"]
 
-router = APIRouter(tags=["presets"])
+router = APIRouter(tags=["presets"], responses=error_responses(401, 404, 429))
 
 
 @router.get("/presets", response_model=PresetList)

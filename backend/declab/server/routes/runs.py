@@ -7,11 +7,21 @@ from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, HTTPException, Path, Query, Response, status
 
-from declab.server.deps import CurrentUser, LabDep, forbid_unless_owner, invalid, not_found
+from declab.server.deps import (
+    CurrentUser,
+    LabDep,
+    RawBody,
+    error_responses,
+    forbid_unless_owner,
+    invalid,
+    not_found,
+)
 from declab.server.jobs import PRIORITY_INTERACTIVE, run_id_for_job
 from declab.server.lab import Lab
+from declab.server.preflight import WorkEstimate, check_spec
 from declab.server.schemas import JobCreated, MetricsPublic, RunList, RunPublic, TracesJson
 from declab.server.traces import decimate, json_values, unknown
+from declab.server.validation import strict_validate
 from declab.spec import ExperimentSpec
 from declab.store.catalog import Filter, RunQuery, RunRecord, parse_filter
 from declab.store.ids import RUN_ID_PATTERN
@@ -20,33 +30,33 @@ from declab.trial_io import write_parquet
 
 __all__ = ["check_limits", "router"]
 
-router = APIRouter(tags=["runs"])
-
-#: Most values (samples x columns) one JSON or CSV traces answer may hold.
-MAX_TRACE_VALUES = 5_000_000
+router = APIRouter(tags=["runs"], responses=error_responses(401, 404, 429, 500))
 
 RunIdPath = Annotated[str, Path(pattern=RUN_ID_PATTERN, description="a run id")]
 Outcome = Literal["completed", "fell", "unstable"]
 
 
-def check_limits(lab: Lab, spec: ExperimentSpec, loc: tuple[str | int, ...]) -> None:
-    """422 if the spec passes the server's limits (duration) or cannot be stored."""
-    if spec.duration_s > lab.settings.max_duration_s:
-        raise invalid(
-            (*loc, "duration_s"),
-            f"duration_s = {spec.duration_s} exceeds this server's limit of "
-            f"{lab.settings.max_duration_s} s",
-            spec.duration_s,
-        )
-    try:
-        spec.model_dump_json().encode("utf-8")
-    except (ValueError, UnicodeError) as exc:
-        raise invalid(loc, f"the spec cannot be encoded as UTF-8 JSON: {exc}") from None
+def check_limits(lab: Lab, spec: ExperimentSpec, loc: tuple[str | int, ...]) -> WorkEstimate:
+    """422 if the spec would fail in a worker, passes the server's limits
+    (duration, steps, stored bytes) or cannot be stored; answers its cost."""
+    return check_spec(lab.settings, spec, loc)
 
 
-@router.post("/runs", status_code=status.HTTP_202_ACCEPTED, response_model=JobCreated)
-def submit_run(spec: ExperimentSpec, lab: LabDep, principal: CurrentUser) -> JobCreated:
-    """Queue one interactive run (ahead of queued sweep points); answers the job id."""
+@router.post(
+    "/runs",
+    status_code=status.HTTP_202_ACCEPTED,
+    response_model=JobCreated,
+    responses=error_responses(400, 401, 413, 422, 507),
+)
+def submit_run(
+    spec: ExperimentSpec, raw: RawBody, lab: LabDep, principal: CurrentUser
+) -> JobCreated:
+    """Queue one interactive run (ahead of queued sweep points); answers the job id.
+
+    The body is validated strictly (``seed: true`` or ``"5"`` is refused) and
+    checked against the server's work budgets before anything is queued.
+    """
+    strict_validate(ExperimentSpec, raw)
     check_limits(lab, spec, ("body",))
     (job_id,) = lab.queue.submit(
         [spec], owner=principal.user, kind="run", priority=PRIORITY_INTERACTIVE
@@ -222,11 +232,14 @@ def get_run_traces(
     if max_points is not None:
         every = max(every, -(-n // max_points))
     n_values = -(-n // every) * len(selected or available)
-    if n_values > MAX_TRACE_VALUES:
+    limit = lab.settings.max_trace_points
+    if n_values > limit:
         raise invalid(
             ("query", "max_points"),
-            f"{n_values} values requested; at most {MAX_TRACE_VALUES} per request as "
-            f"{format}: choose columns, set max_points or every, or use format=parquet",
+            f"{n_values} values requested; this server's limit max_trace_points is {limit} "
+            f"per {format} answer: choose columns, set max_points or every, or use "
+            "format=parquet",
+            max_points,
         )
     frame = decimate(lab.store.read_frame(record.path, selected), every)
     if format == "csv":

@@ -6,32 +6,59 @@ from typing import Annotated
 
 from fastapi import APIRouter, Path, status
 
-from declab.server.deps import CurrentUser, LabDep, forbid_unless_owner, invalid, not_found
+from declab.server.deps import (
+    CurrentUser,
+    LabDep,
+    RawBody,
+    error_responses,
+    forbid_unless_owner,
+    invalid,
+    not_found,
+)
 from declab.server.jobs import PRIORITY_SWEEP, SWEEP_ID_PATTERN, new_sweep_id
 from declab.server.routes.runs import check_limits
 from declab.server.schemas import SweepCreated, SweepPublic
 from declab.server.sweeps import SweepError, SweepRequest, expand_sweep
+from declab.server.validation import strict_validate
 
 __all__ = ["router"]
 
-router = APIRouter(tags=["sweeps"])
+router = APIRouter(tags=["sweeps"], responses=error_responses(401, 403, 404, 429))
 
 SweepIdPath = Annotated[str, Path(pattern=SWEEP_ID_PATTERN, description="a sweep id")]
 
 
-@router.post("/sweeps", status_code=status.HTTP_202_ACCEPTED, response_model=SweepCreated)
-def submit_sweep(request: SweepRequest, lab: LabDep, principal: CurrentUser) -> SweepCreated:
+@router.post(
+    "/sweeps",
+    status_code=status.HTTP_202_ACCEPTED,
+    response_model=SweepCreated,
+    responses=error_responses(400, 401, 413, 422, 507),
+)
+def submit_sweep(
+    request: SweepRequest, raw: RawBody, lab: LabDep, principal: CurrentUser
+) -> SweepCreated:
     """Expand a sweep, validate every point as a full spec, and queue them all.
 
     Answers 422 (and queues nothing) if the sweep is larger than the server's
-    ``max_sweep_size`` or any point is invalid.
+    ``max_sweep_size``, any point is invalid or over a job budget, or all
+    points together would store more than ``max_sweep_bytes``.
     """
+    strict_validate(SweepRequest, raw)
     try:
         specs = expand_sweep(request, lab.settings.max_sweep_size)
     except SweepError as exc:
         raise invalid(("body", *exc.loc), exc.message) from None
+    total = 0
     for index, spec in enumerate(specs):
-        check_limits(lab, spec, ("body", "points", index))
+        total += check_limits(lab, spec, ("body", "points", index)).bytes
+    if total > lab.settings.max_sweep_bytes:
+        raise invalid(
+            ("body", "grid") if request.random is None else ("body", "random", "n"),
+            f"the sweep's {len(specs)} points would store about {total} bytes; this "
+            f"server's limit max_sweep_bytes is {lab.settings.max_sweep_bytes}",
+            len(specs),
+            f"fewer or shorter points: at most {lab.settings.max_sweep_bytes} bytes in all",
+        )
     sweep_id = new_sweep_id()
     job_ids = lab.queue.submit(
         specs,

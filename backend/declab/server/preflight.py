@@ -1,0 +1,175 @@
+"""Checks at submit time: everything a worker would only find out later.
+
+A spec that passes pydantic can still fail in a worker minutes later (no
+simulated step at all, a joint the body does not have, a control period that
+is not a whole multiple of the physics step), or cost far more than a shared
+server should give one request (600 s at dt = 0.1 ms: 6 million steps and a
+1 GB file). :func:`check_spec` refuses both at the door with a 422 naming the
+field, the problem and the allowed range, and answers the work the spec will
+cost (:class:`WorkEstimate`), which the sweep route sums against the
+per-sweep budget.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from fastapi.exceptions import RequestValidationError
+
+from declab.errors import ParameterError
+from declab.server.settings import Settings
+from declab.spec import ExperimentSpec, PushSpec
+
+__all__ = ["WorkEstimate", "check_spec", "estimate_work", "parameter_loc"]
+
+#: Columns of a stored run: fixed ones plus 18 per joint (measured: 27 for one
+#: link, 117 for six), plus a margin for the push columns.
+_FIXED_COLUMNS = 12
+_COLUMNS_PER_JOINT = 18
+_BYTES_PER_VALUE = 8
+
+Loc = tuple[str | int, ...]
+
+
+@dataclass(frozen=True)
+class WorkEstimate:
+    """What one job will cost: simulated steps and the run's size (uncompressed)."""
+
+    steps: int
+    columns: int
+    bytes: int
+
+
+def _joints(spec: ExperimentSpec) -> int:
+    body = spec.body
+    if body.chain == "custom":
+        return len(body.links or [])
+    return {"sip": 1, "dip": 2, "humanoid": 3}.get(body.chain, body.n_links)
+
+
+def estimate_work(spec: ExperimentSpec) -> WorkEstimate:
+    """Steps and stored bytes of a spec, from its duration, step and body alone."""
+    steps = round(spec.duration_s / spec.dt_s)
+    columns = _FIXED_COLUMNS + _COLUMNS_PER_JOINT * _joints(spec)
+    return WorkEstimate(steps=steps, columns=columns, bytes=steps * columns * _BYTES_PER_VALUE)
+
+
+def _refuse(loc: Loc, message: str, value: object, allowed: str) -> RequestValidationError:
+    return RequestValidationError(
+        [
+            {
+                "type": "value_error",
+                "loc": loc,
+                "msg": message,
+                "input": value,
+                "allowed": allowed,
+            }
+        ]
+    )
+
+
+_PART = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
+
+
+def parameter_loc(field: str) -> tuple[str | int, ...]:
+    """A :class:`ParameterError` field (``stimuli[0].joint``) as a loc tuple."""
+    out: list[str | int] = []
+    for name, index in _PART.findall(field):
+        out.append(int(index) if index else name)
+    return tuple(out)
+
+
+def check_spec(settings: Settings, spec: ExperimentSpec, loc: Sequence[str | int]) -> WorkEstimate:
+    """Refuse (422) what would fail in a worker or exceed this server's budgets.
+
+    ``loc`` is where the spec sits in the request (``("body",)`` for a run,
+    ``("body", "points", 3)`` for a sweep point).
+    """
+    at = tuple(loc)
+    work = estimate_work(spec)
+    if spec.duration_s > settings.max_duration_s:
+        raise _refuse(
+            (*at, "duration_s"),
+            f"duration_s = {spec.duration_s} exceeds this server's limit of "
+            f"{settings.max_duration_s} s",
+            spec.duration_s,
+            f"a number in [{spec.dt_s}, {settings.max_duration_s}] (at least one step of dt_s)",
+        )
+    if work.steps < 1:
+        raise _refuse(
+            (*at, "duration_s"),
+            f"duration_s = {spec.duration_s!r} is shorter than one simulation step "
+            f"(dt_s = {spec.dt_s})",
+            spec.duration_s,
+            f"a number in [{spec.dt_s}, {settings.max_duration_s}]",
+        )
+    if work.steps > settings.max_steps_per_job:
+        raise _refuse(
+            (*at, "duration_s"),
+            f"duration_s / dt_s = {work.steps} simulated steps exceeds this server's limit "
+            f"max_steps_per_job = {settings.max_steps_per_job}",
+            spec.duration_s,
+            f"duration_s <= {settings.max_steps_per_job * spec.dt_s:g} s at dt_s = {spec.dt_s}",
+        )
+    if work.bytes > settings.max_job_bytes:
+        raise _refuse(
+            (*at, "duration_s"),
+            f"the run would store about {work.bytes} bytes ({work.steps} samples x "
+            f"{work.columns} columns); this server's limit max_job_bytes is "
+            f"{settings.max_job_bytes}",
+            spec.duration_s,
+            f"duration_s <= {settings.max_job_bytes / (work.columns * 8) * spec.dt_s:g} s "
+            f"for this body at dt_s = {spec.dt_s}",
+        )
+    control_dt = spec.controller.control_dt_s
+    if control_dt is not None:
+        ratio = control_dt / spec.dt_s
+        if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9:
+            raise _refuse(
+                (*at, "controller", "control_dt_s"),
+                f"control_dt_s = {control_dt} is not a whole multiple of dt_s = {spec.dt_s}",
+                control_dt,
+                f"a whole multiple of dt_s = {spec.dt_s}, at most 0.02",
+            )
+    _check_body(spec, at)
+    try:
+        spec.model_dump_json().encode("utf-8")
+    except (ValueError, UnicodeError) as exc:
+        message = f"the spec cannot be encoded as UTF-8 JSON: {exc}"
+        raise _refuse(at, message, None, "UTF-8 text") from None
+    return work
+
+
+def _check_body(spec: ExperimentSpec, at: Loc) -> None:
+    """Joints and links the controller and the stimuli name must exist."""
+    from declab.experiment import build_body, build_stimulus
+
+    try:
+        chain = build_body(spec.body)
+    except (ParameterError, ValueError) as exc:
+        raise _refuse((*at, "body"), str(exc), None, "a valid body") from None
+    joints = list(chain.joint_names)
+    for joint in spec.controller.modules:
+        if joint not in joints:
+            raise _refuse(
+                (*at, "controller", "modules", joint),
+                f"controller.modules has no joint {joint!r} in this body ({spec.body.chain})",
+                joint,
+                "a joint of the body: " + ", ".join(joints),
+            )
+    for index, stimulus in enumerate(spec.stimuli):
+        if isinstance(stimulus, PushSpec) and stimulus.link not in chain.link_names:
+            raise _refuse(
+                (*at, "stimuli", index, "link"),
+                f"stimuli.{index}.link = {stimulus.link!r} is not a link of this body",
+                stimulus.link,
+                "a link of the body: " + ", ".join(chain.link_names),
+            )
+    try:
+        build_stimulus(list(spec.stimuli), chain)
+    except ParameterError as exc:
+        raise _refuse((*at, *parameter_loc(exc.field)), str(exc), exc.value, exc.allowed) from None
+    except ValueError as exc:
+        raise _refuse((*at, "stimuli"), str(exc), None, "a valid stimulus") from None
