@@ -1,7 +1,8 @@
 """``declab.client.Lab`` against a real ``declab serve`` subprocess: a run whose
 trial is bit-identical to the same spec run in process, a sweep with progress,
-cancellation, 422s surfaced with their fields, ``declab run --server``, and
-(auth on) a server killed and restarted while the client waits.
+cancellation, 422s surfaced with their fields, ``declab run --server``, the
+worked example of ``docs/batch.md`` (its plot kept in ``test-artifacts/client/``),
+and (auth on) a server killed and restarted while the client waits.
 
 Trials are 1-2 s of simulated time and the server has one worker, so the
 module costs a few seconds of simulation beside two server start-ups.
@@ -11,6 +12,8 @@ from __future__ import annotations
 
 import json
 import logging
+import subprocess
+import sys
 import threading
 from collections.abc import Iterator
 from pathlib import Path
@@ -29,7 +32,7 @@ from declab.client import (
 )
 from declab.experiment import run_experiment
 
-from .conftest import ServerProcess, short_spec
+from .conftest import REPO, ServerProcess, short_spec, subprocess_env
 
 KP = "controller.modules.ankle.kp_mgh"
 AMPLITUDE = "stimuli.0.amplitude_deg"
@@ -239,3 +242,23 @@ def test_the_api_key_is_not_printed() -> None:
 def test_an_empty_search_is_an_empty_frame(lab: Lab) -> None:
     frame = lab.runs(tags="no-such-tag")
     assert isinstance(frame, pd.DataFrame) and frame.empty and "run_id" in frame.columns
+
+
+def test_the_docs_example_runs_and_plots(server: ServerProcess) -> None:
+    """``docs/examples/batch_sweep.py`` as a user runs it (its plot is a test artifact)."""
+    artifacts = REPO / "test-artifacts" / "client"
+    artifacts.mkdir(parents=True, exist_ok=True)
+    plot = artifacts / "batch_sweep.png"
+    plot.unlink(missing_ok=True)
+    script = REPO / "docs" / "examples" / "batch_sweep.py"
+    args = ["--server", server.url, "--out", str(plot), "--duration", "2", "--quick"]
+    done = subprocess.run(
+        [sys.executable, str(script), *args],
+        env=subprocess_env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr[-4000:]
+    assert "com_sway_rms_deg" in done.stdout and done.stdout.count("completed") == 4, done.stdout
+    assert plot.stat().st_size > 10_000 and plot.read_bytes()[:4] == b"\x89PNG"
