@@ -164,6 +164,13 @@ def test_declab_run_server_writes_what_a_local_run_writes(
     assert (out / "client_cli.parquet").is_file() and (out / "client_cli.png").is_file()
     assert lab.runs(tags="client-cli")["run_id"].tolist() == [summary["run_id"]]
 
+    # Refused by the server (above its duration limit): a one-line error, status 2.
+    preset.write_text(preset.read_text().replace("duration_s = 1.0", "duration_s = 3000.0"))
+    assert main(["run", str(preset), "--server", lab.url, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("declab: error: POST /api/runs: HTTP 422: ") and "duration_s" in err
+    assert "Traceback" not in err, err
+
 
 def test_auth_and_a_server_restart_mid_wait(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture

@@ -106,7 +106,7 @@ class Lab:
         retry_s: float = 60.0,
         transport: httpx.BaseTransport | None = None,
     ) -> None:
-        key = api_key if api_key is not None else os.environ.get(API_KEY_ENV) or None
+        key = api_key or os.environ.get(API_KEY_ENV) or None
         self._has_key = key is not None
         self._http = Transport(
             url,
