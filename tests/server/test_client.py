@@ -110,7 +110,7 @@ def test_sweep_with_progress_results_and_compare(
 def test_cancel_a_queued_run_and_a_sweep(lab: Lab) -> None:
     # Interactive runs ahead in the queue keep the one worker busy, so the run and
     # the sweep submitted after them are still queued when they are cancelled.
-    blockers = [lab.run(short_spec(seed=s), wait=False) for s in range(4)]
+    blockers = [lab.run(short_spec(seed=s, duration_s=2.0), wait=False) for s in range(4)]
     run = lab.run(short_spec(seed=99), wait=False)
     sweep = lab.sweep(short_spec(), grid={"seed": list(range(5))}, wait=False)
     assert run.cancel().state == "cancelled"

@@ -71,7 +71,7 @@ class Status:
         return self.state in TERMINAL
 
     def describe(self) -> str:
-        """A short text for a progress line (``running``, ``7/12 done, 1 failed``)."""
+        """A short text for a progress line (``running``, ``7/12 ended, 1 failed``)."""
         if self.total == 1:
             return self.outcome if self.state == "done" and self.outcome else self.state
         parts = [f"{self.finished}/{self.total} ended"]
