@@ -226,6 +226,13 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_check(args: argparse.Namespace) -> int:
+    """``declab check``: the lab server's integrity check (``declab.server.admin check``)."""
+    from declab.server.admin import check_command
+
+    return check_command(args.data, quarantine=args.quarantine)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``declab`` command."""
     parser = argparse.ArgumentParser(prog="declab", description=__doc__)
@@ -305,6 +312,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     srv.add_argument("--viewer-port", type=int, default=None, help="3D viewer (default: port+1)")
     srv.add_argument("--no-viewer", action="store_true", help="do not start the 3D viewer")
     srv.set_defaults(func=_cmd_serve)
+    chk = sub.add_parser("check", help="verify the lab server's runs; report/quarantine damage")
+    chk.add_argument("--data", default=None, help="data root (default: storage/)")
+    chk.add_argument("--quarantine", action="store_true", help="move damaged runs aside")
+    chk.set_defaults(func=_cmd_check)
     args = parser.parse_args(argv)
     try:
         code: int = args.func(args)

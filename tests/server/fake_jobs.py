@@ -19,3 +19,28 @@ def die(task: JobTask) -> JobResult:
 def explode(task: JobTask) -> JobResult:
     """The job function raises (the dispatcher must record, not lose, the job)."""
     raise RuntimeError(f"boom in {task.job_id}")
+
+
+def disk_full_once(task: JobTask) -> JobResult:
+    """The first attempt finds the run store full (``ENOSPC`` from the writer);
+    later attempts run normally (space came back)."""
+    import errno
+    from pathlib import Path
+
+    from declab.server.worker import execute_job
+    from declab.store.runs import RunStore
+
+    marker = Path(task.db_path).parent / f"{task.job_id}.disk-was-full"
+    if marker.exists():
+        return execute_job(task)
+    marker.touch()
+    original = RunStore.write_checked
+
+    def full(*_args: object, **_kwargs: object) -> object:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    RunStore.write_checked = full  # type: ignore[assignment,method-assign]
+    try:
+        return execute_job(task)
+    finally:
+        RunStore.write_checked = original  # type: ignore[method-assign]

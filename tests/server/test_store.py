@@ -144,9 +144,9 @@ def test_hard_crash_mid_write_is_invisible_and_cleaned_up(tmp_path: Path) -> Non
         f"""
         import os, numpy as np, pandas as pd
         from declab.store import runs
-        def die(table, where, **kw):
-            where.write(b"PAR1 partial"); where.flush(); os._exit(9)
-        runs.pq.write_table = die
+        def die(fd):  # killed after writing, before the rename
+            os._exit(9)
+        runs.os.fsync = die
         df = pd.DataFrame({{"time": np.arange(10.0)}})
         runs.RunStore({str(root)!r}).write({RUN_A!r}, "push", df, {{}})
         """

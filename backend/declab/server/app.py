@@ -3,6 +3,7 @@ lifecycle (recover and start workers at start-up, stop them at shutdown)."""
 
 from __future__ import annotations
 
+import sqlite3
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
@@ -13,7 +14,15 @@ from declab.server.lab import Lab
 from declab.server.limits import BodySizeLimit
 from declab.server.routes import api_router
 from declab.server.settings import Settings
-from declab.server.validation import JsonGuard, validation_error_handler
+from declab.server.validation import (
+    JsonGuard,
+    damaged_run_handler,
+    disk_full_handler,
+    store_error_handler,
+    validation_error_handler,
+)
+from declab.store.catalog import DamagedRowError
+from declab.store.runs import DamagedRunError, StoreError
 from declab.version import __version__
 
 __all__ = ["create_app"]
@@ -62,6 +71,11 @@ def create_app(
     app.state.lab = the_lab
     app.include_router(api_router)
     app.add_exception_handler(RequestValidationError, validation_error_handler)
+    app.add_exception_handler(DamagedRunError, damaged_run_handler)
+    app.add_exception_handler(DamagedRowError, damaged_run_handler)
+    app.add_exception_handler(StoreError, store_error_handler)
+    app.add_exception_handler(OSError, disk_full_handler)
+    app.add_exception_handler(sqlite3.OperationalError, disk_full_handler)
     # Starlette runs the last added middleware first: the size limit, then the JSON guard.
     app.add_middleware(JsonGuard)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes)

@@ -19,6 +19,7 @@ import concurrent.futures as cf
 import logging
 import multiprocessing
 import os
+import signal
 import threading
 import time
 from collections.abc import Callable
@@ -117,6 +118,7 @@ class Dispatcher:
         store_uri: str,
         job_function: JobFunction = execute_job,
         poll_interval_s: float = 0.2,
+        retry_delay_s: float = 30.0,
     ) -> None:
         self.queue = queue
         self.catalog = catalog
@@ -125,6 +127,7 @@ class Dispatcher:
         self.store_uri = store_uri
         self.job_function = job_function
         self.poll_interval_s = poll_interval_s
+        self.retry_delay_s = retry_delay_s
         self._wake = threading.Event()
         self._stopping = threading.Event()
         self._thread: threading.Thread | None = None
@@ -219,26 +222,62 @@ class Dispatcher:
         done, _ = cf.wait(
             list(self._inflight), timeout=self.poll_interval_s, return_when=cf.FIRST_COMPLETED
         )
-        broken = False
+        broken: list[JobTask] = []
         for future in done:
             task = self._inflight.pop(future)
             try:
                 result = future.result()
             except BrokenProcessPool:
-                broken = True
-                self.queue.release(task.job_id, task.attempt, "the worker process died")
+                broken.append(task)
                 continue
             except Exception as exc:  # the job function itself could not run
-                result = JobResult(task.job_id, task.attempt, "failed", error=repr(exc))
+                log.exception(
+                    "job %s attempt %s: the job function raised", task.job_id, task.attempt
+                )
+                message = f"{type(exc).__name__}: {exc}"[:2_000]
+                result = JobResult(task.job_id, task.attempt, "failed", error=message)
             self._record(result)
         if broken:
-            for task in self._inflight.values():
-                self.queue.release(task.job_id, task.attempt, "the worker process died")
+            broken.extend(self._inflight.values())
             self._inflight.clear()
+            self._give_back_after_break(broken)
             self._restart_executor()
+
+    def _crashed_pids(self) -> set[int]:
+        """Worker processes of the broken pool that died on their own (not the
+        ones the pool terminated after the break)."""
+        processes = dict(getattr(self._executor, "_processes", None) or {})
+        crashed: set[int] = set()
+        for pid, process in processes.items():
+            process.join(timeout=0.5)
+            code = process.exitcode
+            if code not in (None, 0, -signal.SIGTERM):
+                crashed.add(int(pid))
+        return crashed
+
+    def _give_back_after_break(self, tasks: list[JobTask]) -> None:
+        """Re-queue the jobs of a broken pool: the job whose worker crashed is
+        charged an attempt, the others (innocent bystanders) are not. When the
+        culprit cannot be told, every job is charged (a crashing job must not
+        retry for ever)."""
+        crashed = self._crashed_pids()
+        pids = {task.job_id: self.queue.worker_pid(task.job_id) for task in tasks}
+        known = bool(crashed) and any(pid in crashed for pid in pids.values())
+        for task in tasks:
+            pid = pids[task.job_id]
+            if known and pid is not None and pid not in crashed:
+                self.queue.requeue(task.job_id, task.attempt)
+            else:
+                self.queue.release(task.job_id, task.attempt, "the worker process died")
 
     def _record(self, result: JobResult) -> None:
         """Commit the catalog row and the job's end in one transaction."""
+        if result.state == "requeue":  # the disk was full: wait for space, uncharged
+            self.queue.requeue(
+                result.job_id, result.attempt, delay_s=self.retry_delay_s, error=result.error
+            )
+            log.warning("job %s waits %.0f s for disk space", result.job_id, self.retry_delay_s)
+            return
         try:
             with self.queue.db.transaction() as conn:
                 if result.record is not None:

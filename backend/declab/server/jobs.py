@@ -92,7 +92,12 @@ CREATE INDEX IF NOT EXISTS jobs_sweep ON jobs (sweep_id);
 
 #: Columns added after the first release: ``(name, SQL type)``, added to an
 #: existing database by :meth:`JobQueue.create_schema`.
-_ADDED_COLUMNS: tuple[tuple[str, str], ...] = (("latest_pose", "TEXT"),)
+_ADDED_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("latest_pose", "TEXT"),
+    ("not_before", "REAL"),
+    ("worker_pid", "INTEGER"),
+    ("failures", "INTEGER NOT NULL DEFAULT 0"),
+)
 
 
 def new_job_id() -> str:
@@ -251,13 +256,16 @@ class JobQueue:
         now = time.time()
         with self.db.transaction() as conn:
             row = conn.execute(
-                "SELECT seq FROM jobs WHERE state = 'queued' ORDER BY priority DESC, seq LIMIT 1"
+                "SELECT seq FROM jobs WHERE state = 'queued' "
+                "AND (not_before IS NULL OR not_before <= ?) ORDER BY priority DESC, seq LIMIT 1",
+                (now,),
             ).fetchone()
             if row is None:
                 return None
             conn.execute(
                 "UPDATE jobs SET state = 'running', attempt = attempt + 1, progress = 0, "
-                "latest_pose = NULL, started_at = ?, updated_at = ? WHERE seq = ?",
+                "latest_pose = NULL, not_before = NULL, worker_pid = NULL, started_at = ?, "
+                "updated_at = ? WHERE seq = ?",
                 (now, now, row["seq"]),
             )
             claimed = conn.execute("SELECT * FROM jobs WHERE seq = ?", (row["seq"],)).fetchone()
@@ -336,41 +344,82 @@ class JobQueue:
         )
         return cur.rowcount == 1
 
-    def release(self, job_id: str, attempt: int, reason: str) -> JobState | None:
-        """Give a running attempt back to the queue (its worker died).
+    def requeue(
+        self, job_id: str, attempt: int, *, delay_s: float = 0.0, error: str | None = None
+    ) -> bool:
+        """Give a running attempt back to the queue without charging it to the
+        job (nothing was wrong with the job: the disk was full, a pool broke
+        under another job); it is claimed again after ``delay_s``. ``attempt``
+        still counts claims (it fences stale workers); ``failures`` counts what
+        is charged against ``max_attempts``.
 
-        A job that has used up ``max_attempts`` fails with ``reason`` instead.
+        ``error`` stays visible on the queued job (why it waits). ``False`` for a
+        stale attempt.
+        """
+        now = time.time()
+        with self.db.transaction() as conn:
+            cur = conn.execute(
+                "UPDATE jobs SET state = CASE WHEN cancel_requested = 1 THEN 'cancelled' "
+                "ELSE 'queued' END, progress = 0, latest_pose = NULL, "
+                "error = ?, not_before = ?, updated_at = ?, finished_at = CASE WHEN "
+                "cancel_requested = 1 THEN ? ELSE NULL END "
+                "WHERE job_id = ? AND attempt = ? AND state = 'running'",
+                (error, now + delay_s, now, now, job_id, attempt),
+            )
+        return cur.rowcount == 1
+
+    def set_worker_pid(self, job_id: str, attempt: int, pid: int, conn: sqlite3.Connection) -> None:
+        """Record which process runs an attempt (to tell, when a pool breaks,
+        whose job killed it)."""
+        conn.execute(
+            "UPDATE jobs SET worker_pid = ? WHERE job_id = ? AND attempt = ? AND state = 'running'",
+            (pid, job_id, attempt),
+        )
+
+    def worker_pid(self, job_id: str) -> int | None:
+        """The process that runs (or last ran) the job, if it said."""
+        with self.db.session() as conn:
+            row = conn.execute("SELECT worker_pid FROM jobs WHERE job_id = ?", (job_id,)).fetchone()
+        return None if row is None or row["worker_pid"] is None else int(row["worker_pid"])
+
+    def release(self, job_id: str, attempt: int, reason: str) -> JobState | None:
+        """Give a running attempt back to the queue, charged to the job (its own
+        worker died: a crash in the physics).
+
+        A job charged ``max_attempts`` times fails with ``reason`` instead.
         Returns the new state, or ``None`` for a stale attempt.
         """
         now = time.time()
         with self.db.transaction() as conn:
             row = conn.execute(
-                "SELECT attempt, cancel_requested FROM jobs "
+                "SELECT failures, cancel_requested FROM jobs "
                 "WHERE job_id = ? AND attempt = ? AND state = 'running'",
                 (job_id, attempt),
             ).fetchone()
             if row is None:
                 return None
+            failures = int(row["failures"] or 0) + 1
             state: JobState
             if row["cancel_requested"]:
                 state, error = "cancelled", None
-            elif row["attempt"] >= self.max_attempts:
-                state, error = "failed", f"{reason} (after {row['attempt']} attempts)"
+            elif failures >= self.max_attempts:
+                state, error = "failed", f"{reason} (after {failures} attempts)"
             else:
                 state, error = "queued", None
             conn.execute(
                 "UPDATE jobs SET state = ?, error = ?, progress = 0, latest_pose = NULL, "
-                "updated_at = ?, finished_at = CASE WHEN ? = 'queued' THEN NULL ELSE ? END "
-                "WHERE job_id = ?",
-                (state, error, now, state, now, job_id),
+                "failures = ?, updated_at = ?, "
+                "finished_at = CASE WHEN ? = 'queued' THEN NULL ELSE ? END WHERE job_id = ?",
+                (state, error, failures, now, state, now, job_id),
             )
         return state
 
     def recover(self) -> int:
         """At start-up: re-queue every job left ``running`` by a previous server.
 
-        Jobs that were being cancelled end ``cancelled``; jobs that have used up
-        their attempts end ``failed``. Returns how many jobs were re-queued.
+        A server restart is not the job's fault, so the interrupted attempt is
+        not charged against ``max_attempts``. Jobs that were being cancelled
+        end ``cancelled``. Returns how many jobs were re-queued.
         """
         now = time.time()
         with self.db.transaction() as conn:
@@ -379,15 +428,10 @@ class JobQueue:
                 "WHERE state = 'running' AND cancel_requested = 1",
                 (now, now),
             )
-            conn.execute(
-                "UPDATE jobs SET state = 'failed', finished_at = ?, updated_at = ?, error = "
-                "'interrupted ' || attempt || ' times (server or worker stopped)' "
-                "WHERE state = 'running' AND attempt >= ?",
-                (now, now, self.max_attempts),
-            )
             cur = conn.execute(
                 "UPDATE jobs SET state = 'queued', progress = 0, latest_pose = NULL, "
-                "updated_at = ? WHERE state = 'running'",
+                "not_before = NULL, updated_at = ? "
+                "WHERE state = 'running'",
                 (now,),
             )
         return cur.rowcount

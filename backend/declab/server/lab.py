@@ -89,6 +89,7 @@ class Lab:
                     db_path=str(settings.db_path),
                     store_uri=settings.resolved_store_uri,
                     job_function=job_function,
+                    retry_delay_s=settings.disk_full_retry_s,
                 )
         return lab
 

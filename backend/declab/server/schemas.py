@@ -32,6 +32,7 @@ __all__ = [
     "PresetSummary",
     "RunList",
     "RunPublic",
+    "RunRowError",
     "SweepCreated",
     "SweepPublic",
     "TracesJson",
@@ -175,6 +176,8 @@ class RunPublic(BaseModel):
     params: dict[str, Scalar]
     metrics: dict[str, float]
     path: str
+    checksum: str | None = Field(None, description="sha256:<hex> of the run file as written")
+    file_bytes: int | None = None
 
     @classmethod
     def of(cls, record: RunRecord) -> RunPublic:
@@ -197,16 +200,26 @@ class RunPublic(BaseModel):
             params=record.params,
             metrics=record.metrics,
             path=record.path,
+            checksum=record.checksum,
+            file_bytes=record.file_bytes,
         )
 
 
+class RunRowError(BaseModel):
+    """A run of the page whose catalog row is damaged (left out of ``items``)."""
+
+    run_id: str
+    error: str
+
+
 class RunList(BaseModel):
-    """A page of search results."""
+    """A page of search results (damaged rows are listed in ``errors``, not dropped)."""
 
     total: int
     limit: int
     offset: int
     items: list[RunPublic]
+    errors: list[RunRowError] = Field(default_factory=list)
 
 
 class TracesJson(BaseModel):

@@ -124,6 +124,13 @@ class Settings(BaseSettings):
         description="most values (samples x columns) in one JSON or CSV traces or compare "
         "answer; larger answers need decimation, fewer columns or format=parquet",
     )
+    disk_full_retry_s: float = Field(
+        default=30.0,
+        ge=0.0,
+        le=3_600,
+        description="a job whose run file could not be written (disk full) runs again "
+        "after this many seconds, without using up an attempt",
+    )
     host: str = "127.0.0.1"
     port: int = Field(default=8000, ge=0, le=65_535)
     auth: Literal["auto", "on", "off"] = Field(
@@ -133,7 +140,8 @@ class Settings(BaseSettings):
         default=3,
         ge=1,
         le=100,
-        description="starts of one job (crashed workers, restarts) before it fails",
+        description="crashes of one job's own worker before it fails (server restarts, "
+        "a full disk and pools broken by another job do not count)",
     )
 
     @property

@@ -6,15 +6,31 @@ Pure functions on pandas/numpy; no HTTP and no simulation.
 
 from __future__ import annotations
 
+import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from declab.store.flatten import Scalar
 
-__all__ = ["common_grid", "decimate", "diff_parameters", "json_values", "resample", "unknown"]
+__all__ = [
+    "CHUNK_VALUES",
+    "common_grid",
+    "csv_chunks",
+    "decimate",
+    "diff_parameters",
+    "json_trace_chunks",
+    "json_values",
+    "resample",
+    "unknown",
+]
+
+#: Values encoded per chunk of a streamed answer: small enough that one chunk
+#: holds the GIL for a few milliseconds (the event loop is never starved).
+CHUNK_VALUES = 8_192
 
 
 def unknown(requested: Sequence[str], available: Sequence[str]) -> list[str]:
@@ -73,3 +89,27 @@ def diff_parameters(
         else:
             common += 1
     return differing, common
+
+
+def json_trace_chunks(head: Mapping[str, Any], arrays: Mapping[str, np.ndarray]) -> Iterator[bytes]:
+    """A :class:`~declab.server.schemas.TracesJson` document as small byte chunks:
+    ``head``'s fields, then ``"data": {column: [values...]}`` (non-finite values
+    as ``null``). Starlette runs a sync iterator in a worker thread, one chunk
+    at a time."""
+    yield json.dumps(dict(head))[:-1].encode() + b', "data": {'
+    for index, (name, values) in enumerate(arrays.items()):
+        yield (", " if index else "").encode() + json.dumps(name).encode() + b": ["
+        array = np.asarray(values, dtype=float)
+        for start in range(0, len(array), CHUNK_VALUES):
+            part = json.dumps(json_values(array[start : start + CHUNK_VALUES]))[1:-1]
+            yield ((", " if start else "") + part).encode()
+        yield b"]"
+    yield b"}}"
+
+
+def csv_chunks(frame: pd.DataFrame) -> Iterator[bytes]:
+    """``frame`` as CSV (header first) in chunks of about :data:`CHUNK_VALUES` values."""
+    rows = max(1, CHUNK_VALUES // max(1, len(frame.columns)))
+    yield frame.iloc[:0].to_csv(index=False).encode()
+    for start in range(0, len(frame), rows):
+        yield frame.iloc[start : start + rows].to_csv(index=False, header=False).encode()

@@ -17,6 +17,7 @@ re-validation, and validation errors that name the field and the allowed range.
 from __future__ import annotations
 
 import json
+import logging
 import math
 import re
 from collections.abc import Sequence
@@ -32,11 +33,17 @@ __all__ = [
     "MAX_ECHO_CHARS",
     "JsonGuard",
     "allowed_text",
+    "damaged_run_handler",
+    "disk_full_handler",
     "find_bad_json_value",
+    "is_disk_full",
     "safe_errors",
+    "store_error_handler",
     "strict_validate",
     "validation_error_handler",
 ]
+
+log = logging.getLogger(__name__)
 
 #: Longest input (as JSON) a validation error shows; longer ones are summarised.
 MAX_ECHO_CHARS = 200
@@ -288,6 +295,62 @@ def _template(openapi: dict[str, Any], path: str) -> str:
         if pattern.fullmatch(path):
             return key
     return ""
+
+
+_RUN_IN_PATH = re.compile(r"run_[0-9a-f]{32}")
+
+
+def _run_id_of(text: str) -> str | None:
+    match = _RUN_IN_PATH.search(text)
+    return match.group(0) if match else None
+
+
+async def damaged_run_handler(request: Request, exc: Exception) -> JSONResponse:
+    """500 naming the run whose file or catalog row is damaged (never a bare 500)."""
+    from declab.store.catalog import DamagedRowError
+    from declab.store.runs import DamagedRunError
+
+    if isinstance(exc, DamagedRowError):
+        run_id: str | None = exc.run_id
+    elif isinstance(exc, DamagedRunError):
+        run_id = _run_id_of(exc.relative)
+    else:
+        run_id = _run_id_of(str(exc)) or _run_id_of(request.url.path)
+    log.error("damaged run %s: %s", run_id, exc)
+    detail = f"{exc}. Run `declab check --data <data root>` to report and quarantine damaged runs."
+    return JSONResponse(status_code=500, content={"detail": detail, "run_id": run_id})
+
+
+async def store_error_handler(request: Request, exc: Exception) -> JSONResponse:
+    """404 for a run file that is missing (its catalog row is there)."""
+    return JSONResponse(
+        status_code=404, content={"detail": str(exc), "run_id": _run_id_of(str(exc))}
+    )
+
+
+DISK_FULL_TEXT = (
+    "the server's disk is full: nothing was queued or written; try again once an "
+    "administrator has freed space"
+)
+
+
+def is_disk_full(exc: BaseException) -> bool:
+    """Whether ``exc`` is a full disk (``ENOSPC``, a quota, SQLite's "disk is full")."""
+    import errno
+    import sqlite3
+
+    if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        return True
+    return isinstance(exc, sqlite3.OperationalError) and "full" in str(exc).lower()
+
+
+async def disk_full_handler(request: Request, exc: Exception) -> JSONResponse:
+    """507 Insufficient Storage for a full disk; anything else stays a 500."""
+    if not is_disk_full(exc):
+        log.error("unexpected error on %s %s", request.method, request.url.path, exc_info=exc)
+        return JSONResponse(status_code=500, content={"detail": "internal server error"})
+    log.error("disk full on %s %s: %s", request.method, request.url.path, exc)
+    return JSONResponse(status_code=507, content={"detail": DISK_FULL_TEXT})
 
 
 def strict_validate(model: type[BaseModel], body: bytes, prefix: Sequence[str] = ("body",)) -> None:

@@ -17,6 +17,7 @@ a worker pays for start-up once, not per job.
 
 from __future__ import annotations
 
+import errno
 import logging
 import os
 import sqlite3
@@ -41,6 +42,7 @@ from declab.trial import Trial
 from declab.version import __version__
 
 __all__ = [
+    "DISK_FULL_ERRNOS",
     "JobCancelled",
     "JobFunction",
     "JobResult",
@@ -51,6 +53,9 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
+
+#: ``errno`` values of a full disk or an exhausted quota.
+DISK_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT})
 
 #: Seconds between progress writes and between cancellation checks.
 PROGRESS_INTERVAL_S = 0.25
@@ -81,7 +86,9 @@ class JobResult:
 
     job_id: str
     attempt: int
-    state: Literal["done", "failed", "cancelled"]
+    #: ``requeue``: nothing wrong with the job (the disk was full); run it again
+    #: later without counting this attempt.
+    state: Literal["done", "failed", "cancelled", "requeue"]
     record: RunRecord | None = None
     error: str | None = None
     timings: dict[str, float] = field(default_factory=dict)
@@ -234,7 +241,11 @@ def execute_job(task: JobTask) -> JobResult:
     t0 = time.perf_counter()
     try:
         spec = ExperimentSpec.model_validate(task.spec)
-        progress = _Progress(task, _connection(task.db_path), with_pose=True)
+        conn = _connection(task.db_path)
+        JobQueue(Database(task.db_path)).set_worker_pid(
+            task.job_id, task.attempt, os.getpid(), conn
+        )
+        progress = _Progress(task, conn, with_pose=True)
         trial = run_experiment(spec, progress=progress, live=progress.live)
         timings["simulate_s"] = time.perf_counter() - t0
     except JobCancelled:
@@ -244,6 +255,23 @@ def execute_job(task: JobTask) -> JobResult:
 
     try:
         record = _record(task, spec, trial)
+    except OSError as exc:
+        if exc.errno in DISK_FULL_ERRNOS:
+            log.warning(
+                "job %s: the run store is full (%s); the job waits for space", task.job_id, exc
+            )
+            return JobResult(
+                task.job_id,
+                task.attempt,
+                "requeue",
+                error="the server's disk is full; the run is retried when space returns",
+            )
+        return JobResult(
+            task.job_id,
+            task.attempt,
+            "failed",
+            error="storing the run failed: " + _public_error(task, exc),
+        )
     except Exception as exc:
         return JobResult(
             task.job_id,
@@ -292,7 +320,7 @@ def _record(task: JobTask, spec: ExperimentSpec, trial: Trial) -> RunRecord:
         "trial": trial_metadata,
         "analysis": analysis,
     }
-    path = _store(task.store_uri).write(task.run_id, spec.protocol, data, file_metadata)
+    stored = _store(task.store_uri).write_checked(task.run_id, spec.protocol, data, file_metadata)
     return RunRecord(
         run_id=task.run_id,
         job_id=task.job_id,
@@ -305,7 +333,9 @@ def _record(task: JobTask, spec: ExperimentSpec, trial: Trial) -> RunRecord:
         seed=spec.seed,
         duration_s=spec.duration_s,
         n_samples=len(data),
-        path=path,
+        path=stored.path,
+        checksum=stored.sha256,
+        file_bytes=stored.size,
         created_at=created_at,
         declab_version=versions.get("declab", __version__),
         mujoco_version=versions.get("mujoco", "unknown"),

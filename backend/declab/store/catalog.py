@@ -22,7 +22,16 @@ from declab.store.flatten import Scalar
 from declab.store.ids import validate_run_id
 from declab.store.sqlite import Database
 
-__all__ = ["CATALOG_SCHEMA", "Filter", "RunCatalog", "RunQuery", "RunRecord", "parse_filter"]
+__all__ = [
+    "CATALOG_SCHEMA",
+    "DamagedRowError",
+    "Filter",
+    "RowError",
+    "RunCatalog",
+    "RunQuery",
+    "RunRecord",
+    "parse_filter",
+]
 
 CATALOG_SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
@@ -52,6 +61,10 @@ CREATE INDEX IF NOT EXISTS runs_created ON runs (created_at);
 CREATE INDEX IF NOT EXISTS runs_sweep ON runs (sweep_id);
 """
 
+#: Columns added after the first release, added to an older database by
+#: :meth:`RunCatalog.create_schema`: the run file's checksum and size.
+_ADDED_COLUMNS: tuple[tuple[str, str], ...] = (("checksum", "TEXT"), ("file_bytes", "INTEGER"))
+
 _COLUMNS = (
     "run_id",
     "job_id",
@@ -72,6 +85,8 @@ _COLUMNS = (
     "params",
     "tags",
     "metrics",
+    "checksum",
+    "file_bytes",
 )
 _JSON_COLUMNS = {"spec", "params", "tags", "metrics"}
 
@@ -143,6 +158,9 @@ class RunRecord:
     fall_time: float | None = None
     job_id: str | None = None
     sweep_id: str | None = None
+    #: ``sha256:<hex>`` of the run file as written (``None`` for older runs).
+    checksum: str | None = None
+    file_bytes: int | None = None
 
     def as_row(self) -> dict[str, Any]:
         """The row to insert (JSON columns encoded)."""
@@ -154,11 +172,62 @@ class RunRecord:
 
     @classmethod
     def from_row(cls, row: sqlite3.Row) -> RunRecord:
-        """Decode a catalog row."""
-        values = {name: row[name] for name in _COLUMNS}
-        for name in _JSON_COLUMNS:
-            values[name] = json.loads(values[name])
-        return cls(**values)
+        """Decode a catalog row; :class:`DamagedRowError` if it is not a valid row."""
+        keys = set(row.keys())
+        run_id = str(row["run_id"]) if "run_id" in keys else "?"
+        try:
+            values = {name: row[name] for name in _COLUMNS if name in keys}
+            for name in _JSON_COLUMNS:
+                values[name] = json.loads(values[name])
+            record = cls(**values)
+            _check_types(record)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise DamagedRowError(run_id, str(exc)) from None
+        return record
+
+
+class DamagedRowError(ValueError):
+    """A catalog row that cannot be decoded (damaged JSON, a wrong type)."""
+
+    def __init__(self, run_id: str, problem: str) -> None:
+        super().__init__(f"the catalog row of run {run_id} is damaged: {problem}")
+        self.run_id = run_id
+        self.problem = problem
+
+
+@dataclass(frozen=True)
+class RowError:
+    """A row a listing skipped because it is damaged."""
+
+    run_id: str
+    error: str
+
+
+_TYPES: dict[str, type | tuple[type, ...]] = {
+    "run_id": str,
+    "owner": str,
+    "name": str,
+    "protocol": str,
+    "outcome": str,
+    "seed": int,
+    "duration_s": (int, float),
+    "n_samples": int,
+    "path": str,
+    "created_at": (int, float),
+    "declab_version": str,
+    "mujoco_version": str,
+    "spec": dict,
+    "params": dict,
+    "tags": list,
+    "metrics": dict,
+}
+
+
+def _check_types(record: RunRecord) -> None:
+    for name, kind in _TYPES.items():
+        value = getattr(record, name)
+        if not isinstance(value, kind) or isinstance(value, bool):
+            raise TypeError(f"{name} = {value!r:.60} is not a {kind}")
 
 
 @dataclass
@@ -184,8 +253,18 @@ class RunCatalog:
         self.db = db
 
     def create_schema(self) -> None:
-        """Create the table and indexes if they are missing."""
+        """Create the table and indexes if they are missing (and add the columns an
+        older database lacks)."""
         self.db.execute_script(CATALOG_SCHEMA)
+        with self.db.session() as conn:
+            present = {r["name"] for r in conn.execute("PRAGMA table_info(runs)")}
+            for name, sql_type in _ADDED_COLUMNS:
+                if name not in present:
+                    try:
+                        conn.execute(f"ALTER TABLE runs ADD COLUMN {name} {sql_type}")
+                    except sqlite3.OperationalError as exc:  # another process added it first
+                        if "duplicate column" not in str(exc):
+                            raise
 
     def upsert(self, record: RunRecord, conn: sqlite3.Connection | None = None) -> None:
         """Insert or replace one row (idempotent). ``conn``: join that transaction."""
@@ -232,7 +311,15 @@ class RunCatalog:
         return cur.rowcount > 0
 
     def search(self, query: RunQuery) -> tuple[int, list[RunRecord]]:
-        """Matching runs, newest first: ``(total matches, one page of records)``."""
+        """Matching runs, newest first: ``(total matches, one page of records)``.
+
+        Damaged rows are left out (:meth:`search_checked` reports them)."""
+        total, records, _errors = self.search_checked(query)
+        return total, records
+
+    def search_checked(self, query: RunQuery) -> tuple[int, list[RunRecord], list[RowError]]:
+        """Like :meth:`search`, and the page's damaged rows, each with its error
+        (one damaged row never breaks a listing)."""
         clauses, args = _where(query)
         where = f"WHERE {' AND '.join(clauses)}" if clauses else ""
         with self.db.session() as conn:
@@ -241,7 +328,25 @@ class RunCatalog:
                 f"SELECT * FROM runs {where} ORDER BY created_at DESC, run_id LIMIT ? OFFSET ?",
                 [*args, query.limit, query.offset],
             ).fetchall()
-        return int(total), [RunRecord.from_row(r) for r in rows]
+        records: list[RunRecord] = []
+        errors: list[RowError] = []
+        for row in rows:
+            try:
+                records.append(RunRecord.from_row(row))
+            except DamagedRowError as exc:
+                errors.append(RowError(exc.run_id, str(exc)))
+        return int(total), records, errors
+
+    def all_run_ids(self) -> list[str]:
+        """Every run id in the catalog (damaged rows included)."""
+        with self.db.session() as conn:
+            return [str(r[0]) for r in conn.execute("SELECT run_id FROM runs ORDER BY run_id")]
+
+    def raw_row(self, run_id: str) -> dict[str, Any] | None:
+        """A row as stored, undecoded (to quarantine a damaged one)."""
+        with self.db.session() as conn:
+            row = conn.execute("SELECT * FROM runs WHERE run_id = ?", (run_id,)).fetchone()
+        return None if row is None else {k: row[k] for k in row.keys()}  # noqa: SIM118
 
     def count(self) -> int:
         """Number of runs in the catalog."""

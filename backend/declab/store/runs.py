@@ -20,8 +20,12 @@ request, which the store makes visible only once complete.
 from __future__ import annotations
 
 import contextlib
+import hashlib
+import os
 import re
+import tempfile
 from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -37,10 +41,20 @@ from declab.trial_io import (
     decode_metadata,
     trial_table,
     write_parquet,
-    write_table_atomic,
 )
 
-__all__ = ["METADATA_PREFIX", "RunStore", "StoreError"]
+__all__ = [
+    "FILE_MODE",
+    "METADATA_PREFIX",
+    "DamagedRunError",
+    "RunStore",
+    "StoreError",
+    "StoredFile",
+    "file_checksum",
+]
+
+#: Run files are readable by the group (a lab's analysts), writable by the server only.
+FILE_MODE = 0o640
 
 _PROTOCOL = re.compile(r"^[a-z0-9_+]{1,200}$")
 _RESERVED_COLUMNS = ("run_id",)
@@ -48,6 +62,33 @@ _RESERVED_COLUMNS = ("run_id",)
 
 class StoreError(RuntimeError):
     """A run file is missing or unreadable."""
+
+
+class DamagedRunError(StoreError):
+    """A run file exists but is damaged: truncated, not Parquet, or its bytes do
+    not match the checksum recorded when it was written."""
+
+    def __init__(self, relative: str, problem: str) -> None:
+        super().__init__(f"run file {relative} is damaged: {problem}")
+        self.relative = relative
+        self.problem = problem
+
+
+@dataclass(frozen=True)
+class StoredFile:
+    """A run file as written: where, its SHA-256 and its size in bytes."""
+
+    path: str
+    sha256: str
+    size: int
+
+
+def file_checksum(payload: bytes | memoryview) -> str:
+    """The checksum the catalog keeps per run file (``sha256:<hex>``)."""
+    return "sha256:" + hashlib.sha256(payload).hexdigest()
+
+
+_READ_ERRORS = (OSError, pa.ArrowException, ValueError)
 
 
 class RunStore:
@@ -97,40 +138,81 @@ class RunStore:
         ``metadata`` values are stored as JSON under ``declab.<key>`` in the
         Parquet schema metadata. Writing the same run again replaces it whole.
         """
+        return self.write_checked(run_id, protocol, data, metadata).path
+
+    def write_checked(
+        self,
+        run_id: str,
+        protocol: str,
+        data: pd.DataFrame,
+        metadata: Mapping[str, Any],
+    ) -> StoredFile:
+        """:meth:`write`, answering the file's checksum and size for the catalog.
+
+        The file is serialised in memory, hashed, then written (atomically on a
+        local disk, group-readable); an ``OSError`` (``ENOSPC``: disk full)
+        leaves nothing behind.
+        """
         relative = self.relative_path(run_id, protocol)
         table = _to_table(run_id, data, metadata)
+        sink = pa.BufferOutputStream()
+        write_parquet(table, sink)
+        payload = sink.getvalue()
+        checksum = file_checksum(memoryview(payload))
         final = self._full(relative)
         if self.is_local:
-            write_table_atomic(table, final)
+            _write_bytes_atomic(payload, final)
         else:
-            sink = pa.BufferOutputStream()
-            write_parquet(table, sink)
-            payload = sink.getvalue()
             self.fs.create_dir(final.rsplit("/", 1)[0], recursive=True)
             with self.fs.open_output_stream(final) as out:
                 out.write(payload)
-        return relative
+        return StoredFile(relative, checksum, payload.size)
 
     # -------------------------------------------------------------- read
-    def read_table(self, relative: str, columns: Sequence[str] | None = None) -> pa.Table:
-        """The run's time series (without the ``run_id`` column)."""
+    def read_table(
+        self,
+        relative: str,
+        columns: Sequence[str] | None = None,
+        *,
+        checksum: str | None = None,
+    ) -> pa.Table:
+        """The run's time series (without the ``run_id`` column).
+
+        With ``checksum`` (the catalog's) the file's bytes are verified first;
+        a mismatch or an unreadable file raises :class:`DamagedRunError`.
+        """
+        source: Any = self._full(relative)
+        if checksum is not None:
+            source = pa.BufferReader(self.read_bytes(relative, checksum=checksum))
         try:
-            table = pq.read_table(self._full(relative), filesystem=self.fs, columns=columns)
-        except (FileNotFoundError, OSError) as exc:
+            table = pq.read_table(
+                source, filesystem=None if checksum is not None else self.fs, columns=columns
+            )
+        except FileNotFoundError as exc:
             raise StoreError(f"run file {relative} cannot be read: {exc}") from exc
+        except _READ_ERRORS as exc:
+            raise self._damaged_or_missing(relative, exc) from exc
         keep = [c for c in table.column_names if c not in _RESERVED_COLUMNS]
         return table.select(keep)
 
-    def read_frame(self, relative: str, columns: Sequence[str] | None = None) -> pd.DataFrame:
+    def read_frame(
+        self,
+        relative: str,
+        columns: Sequence[str] | None = None,
+        *,
+        checksum: str | None = None,
+    ) -> pd.DataFrame:
         """The run's time series as a pandas DataFrame."""
-        return self.read_table(relative, columns).to_pandas()
+        return self.read_table(relative, columns, checksum=checksum).to_pandas()
 
     def schema(self, relative: str) -> pa.Schema:
         """The Parquet schema (columns and metadata) without reading the data."""
         try:
             return pq.read_schema(self._full(relative), filesystem=self.fs)
-        except (FileNotFoundError, OSError) as exc:
+        except FileNotFoundError as exc:
             raise StoreError(f"run file {relative} cannot be read: {exc}") from exc
+        except _READ_ERRORS as exc:
+            raise self._damaged_or_missing(relative, exc) from exc
 
     def columns(self, relative: str) -> list[str]:
         """The time-series columns of a run."""
@@ -138,15 +220,68 @@ class RunStore:
 
     def read_metadata(self, relative: str) -> dict[str, Any]:
         """DEC Lab's metadata of a run (``declab.*`` keys, JSON-decoded, prefix removed)."""
-        return decode_metadata(self.schema(relative))
+        try:
+            return decode_metadata(self.schema(relative))
+        except (ValueError, TypeError) as exc:
+            raise DamagedRunError(relative, f"its metadata cannot be decoded: {exc}") from exc
 
-    def read_bytes(self, relative: str) -> bytes:
-        """The run file as it is stored."""
+    def read_bytes(self, relative: str, *, checksum: str | None = None) -> bytes:
+        """The run file as it is stored (verified against ``checksum`` if given)."""
         try:
             with self.fs.open_input_stream(self._full(relative)) as src:
-                return bytes(src.read())
+                payload = bytes(src.read())
         except (FileNotFoundError, OSError) as exc:
             raise StoreError(f"run file {relative} cannot be read: {exc}") from exc
+        if checksum is not None:
+            actual = file_checksum(payload)
+            if actual != checksum:
+                raise DamagedRunError(
+                    relative,
+                    f"its {len(payload)} bytes do not match the checksum recorded when it "
+                    f"was written ({checksum[:23]}..., now {actual[:23]}...)",
+                )
+        return payload
+
+    def iter_bytes(self, relative: str, chunk_bytes: int = 1 << 20) -> Iterator[bytes]:
+        """The run file in chunks (for streaming a download)."""
+        try:
+            with self.fs.open_input_stream(self._full(relative)) as src:
+                while True:
+                    chunk = src.read(chunk_bytes)
+                    if not chunk:
+                        return
+                    yield bytes(chunk)
+        except (FileNotFoundError, OSError) as exc:
+            raise StoreError(f"run file {relative} cannot be read: {exc}") from exc
+
+    def verify_checksum(self, relative: str, checksum: str | None) -> None:
+        """Hash the file in chunks (without holding it in memory) against
+        ``checksum``; :class:`DamagedRunError` on a mismatch, :class:`StoreError`
+        if it is missing. A ``None`` checksum (an older run) checks existence."""
+        digest = hashlib.sha256()
+        size = 0
+        for chunk in self.iter_bytes(relative):
+            digest.update(chunk)
+            size += len(chunk)
+        if checksum is not None and "sha256:" + digest.hexdigest() != checksum:
+            raise DamagedRunError(
+                relative,
+                f"its {size} bytes do not match the checksum recorded when it was written",
+            )
+
+    def verify(self, relative: str, checksum: str | None) -> None:
+        """Raise :class:`StoreError` unless the file is there, matches ``checksum``
+        (when known) and reads as Parquet, every row group."""
+        payload = self.read_bytes(relative, checksum=checksum)
+        try:
+            pq.read_table(pa.BufferReader(payload))
+        except _READ_ERRORS as exc:
+            raise DamagedRunError(relative, f"not readable as Parquet ({exc})") from exc
+
+    def _damaged_or_missing(self, relative: str, exc: BaseException) -> StoreError:
+        if not self.exists(relative):
+            return StoreError(f"run file {relative} cannot be read: it is missing")
+        return DamagedRunError(relative, f"not readable as Parquet ({exc})")
 
     def exists(self, relative: str) -> bool:
         """Whether the run file exists."""
@@ -186,6 +321,33 @@ class RunStore:
         for info in self.fs.get_file_info(selector):
             if info.type == pafs.FileType.File:
                 yield info
+
+
+def _write_bytes_atomic(payload: pa.Buffer, path: str) -> None:
+    """Write ``payload`` to the local ``path``: temporary file, fsync, rename.
+
+    On any error (a full disk) the temporary file is removed at once.
+    """
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=TMP_SUFFIX, dir=target.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(memoryview(payload))
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, FILE_MODE)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    with contextlib.suppress(OSError):
+        dir_fd = os.open(target.parent, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)
 
 
 def _to_table(run_id: str, data: pd.DataFrame, metadata: Mapping[str, Any]) -> pa.Table:

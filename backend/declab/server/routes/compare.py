@@ -7,7 +7,7 @@ from fastapi import APIRouter, HTTPException, status
 from declab.server.deps import CurrentUser, LabDep, error_responses, invalid, not_found
 from declab.server.schemas import CompareRequest, CompareResponse, ParameterDiff
 from declab.server.traces import common_grid, diff_parameters, json_values, resample, unknown
-from declab.store.runs import StoreError
+from declab.store.runs import DamagedRunError, StoreError
 
 __all__ = ["router"]
 
@@ -18,6 +18,14 @@ router = APIRouter(tags=["runs"], responses=error_responses(400, 401, 404, 413, 
 def compare_runs(body: CompareRequest, lab: LabDep, _principal: CurrentUser) -> CompareResponse:
     """Resample the chosen columns of every run onto a common grid (linear
     interpolation over the span all runs cover) and diff their flattened specs."""
+    values = body.max_points * len(body.columns) * len(body.run_ids)
+    if values > lab.settings.max_trace_points:
+        raise invalid(
+            ("body", "max_points"),
+            f"{values} values requested (max_points x columns x runs); this server's limit "
+            f"max_trace_points is {lab.settings.max_trace_points}",
+            body.max_points,
+        )
     records = lab.catalog.get_many(body.run_ids)
     missing = [r for r in body.run_ids if r not in records]
     if missing:
@@ -32,7 +40,11 @@ def compare_runs(body: CompareRequest, lab: LabDep, _principal: CurrentUser) -> 
             absent = unknown(columns, lab.store.columns(path))
             if absent:
                 raise invalid(("body", "columns"), f"run {run_id} has no columns {absent}")
-            frames[run_id] = lab.store.read_frame(path, ["time", *columns])
+            frames[run_id] = lab.store.read_frame(
+                path, ["time", *columns], checksum=records[run_id].checksum
+            )
+        except DamagedRunError:
+            raise
         except StoreError as exc:
             raise HTTPException(status.HTTP_404_NOT_FOUND, str(exc)) from None
     empty = [r for r, f in frames.items() if f.empty]

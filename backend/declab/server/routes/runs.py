@@ -6,6 +6,8 @@ import io
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, HTTPException, Path, Query, Response, status
+from fastapi.responses import StreamingResponse
+from pydantic import ValidationError
 
 from declab.server.deps import (
     CurrentUser,
@@ -19,13 +21,20 @@ from declab.server.deps import (
 from declab.server.jobs import PRIORITY_INTERACTIVE, run_id_for_job
 from declab.server.lab import Lab
 from declab.server.preflight import WorkEstimate, check_spec
-from declab.server.schemas import JobCreated, MetricsPublic, RunList, RunPublic, TracesJson
-from declab.server.traces import decimate, json_values, unknown
+from declab.server.schemas import (
+    JobCreated,
+    MetricsPublic,
+    RunList,
+    RunPublic,
+    RunRowError,
+    TracesJson,
+)
+from declab.server.traces import csv_chunks, decimate, json_trace_chunks, unknown
 from declab.server.validation import strict_validate
 from declab.spec import ExperimentSpec
 from declab.store.catalog import Filter, RunQuery, RunRecord, parse_filter
 from declab.store.ids import RUN_ID_PATTERN
-from declab.store.runs import StoreError
+from declab.store.runs import DamagedRunError, StoreError
 from declab.trial_io import write_parquet
 
 __all__ = ["check_limits", "router"]
@@ -122,10 +131,15 @@ def search_runs(
         limit=limit,
         offset=offset,
     )
-    total, records = lab.catalog.search(query)
-    return RunList(
-        total=total, limit=limit, offset=offset, items=[RunPublic.of(r) for r in records]
-    )
+    total, records, damaged = lab.catalog.search_checked(query)
+    items: list[RunPublic] = []
+    errors = [RunRowError(run_id=e.run_id, error=e.error) for e in damaged]
+    for record in records:
+        try:
+            items.append(RunPublic.of(record))
+        except ValidationError as exc:  # a row that decodes but holds wrong values
+            errors.append(RunRowError(run_id=record.run_id, error=f"damaged catalog row: {exc}"))
+    return RunList(total=total, limit=limit, offset=offset, items=items, errors=errors)
 
 
 def _record(lab: Lab, run_id: str) -> RunRecord:
@@ -160,6 +174,8 @@ def _analysis(lab: Lab, run_id: str) -> dict[str, Any]:
     record = _record(lab, run_id)
     try:
         analysis = lab.store.read_metadata(record.path).get("analysis")
+    except DamagedRunError:
+        raise
     except StoreError as exc:
         raise not_found(f"run file of {run_id}") from exc
     if not isinstance(analysis, dict):
@@ -215,10 +231,18 @@ def get_run_traces(
         int | None, Query(ge=2, le=1_000_000, description="decimate to at most this many samples")
     ] = None,
 ) -> Any:
-    """The run's time series. ``time`` is always included; decimation applies to JSON and CSV."""
+    """The run's time series. ``time`` is always included; decimation applies to JSON and CSV.
+
+    The file is verified against the catalog's checksum before anything is
+    sent (a damaged run answers 500 naming it). Answers stream in small
+    chunks encoded in worker threads, so the server stays responsive during
+    large downloads; programs should prefer ``format=parquet``.
+    """
     record = _record(lab, run_id)
     try:
         available = lab.store.columns(record.path)
+    except DamagedRunError:
+        raise
     except StoreError as exc:
         raise HTTPException(status.HTTP_404_NOT_FOUND, str(exc)) from None
     wanted = [c.strip() for text in columns or [] for c in text.split(",") if c.strip()]
@@ -241,35 +265,28 @@ def get_run_traces(
             "format=parquet",
             max_points,
         )
-    frame = decimate(lab.store.read_frame(record.path, selected), every)
+    frame = decimate(lab.store.read_frame(record.path, selected, checksum=record.checksum), every)
+    disposition = {"Content-Disposition": f'attachment; filename="{run_id}.{format}"'}
     if format == "csv":
-        return Response(
-            frame.to_csv(index=False),
-            media_type="text/csv",
-            headers={"Content-Disposition": f'attachment; filename="{run_id}.csv"'},
-        )
-    return TracesJson(
-        run_id=run_id,
-        columns=list(frame.columns),
-        n_samples=n,
-        every=every,
-        data={c: json_values(frame[c].to_numpy()) for c in frame.columns},
-    )
+        return StreamingResponse(csv_chunks(frame), media_type="text/csv", headers=disposition)
+    arrays = {c: frame[c].to_numpy() for c in frame.columns}
+    head = {"run_id": run_id, "columns": list(frame.columns), "n_samples": n, "every": every}
+    return StreamingResponse(json_trace_chunks(head, arrays), media_type="application/json")
 
 
 def _parquet(lab: Lab, record: RunRecord, selected: list[str] | None) -> Response:
+    headers = {"Content-Disposition": f'attachment; filename="{record.run_id}.parquet"'}
+    media = "application/vnd.apache.parquet"
     if selected is None:
-        payload = lab.store.read_bytes(record.path)
-    else:
-        table = lab.store.read_table(record.path, selected)
-        sink = io.BytesIO()
-        write_parquet(table, sink)
-        payload = sink.getvalue()
-    return Response(
-        payload,
-        media_type="application/vnd.apache.parquet",
-        headers={"Content-Disposition": f'attachment; filename="{record.run_id}.parquet"'},
-    )
+        # verified first (hashing releases the GIL), then streamed from disk in chunks
+        lab.store.verify_checksum(record.path, record.checksum)
+        return StreamingResponse(
+            lab.store.iter_bytes(record.path), media_type=media, headers=headers
+        )
+    table = lab.store.read_table(record.path, selected, checksum=record.checksum)
+    sink = io.BytesIO()
+    write_parquet(table, sink)
+    return Response(sink.getvalue(), media_type=media, headers=headers)
 
 
 @router.delete("/runs/{run_id}", status_code=status.HTTP_204_NO_CONTENT)
