@@ -3,8 +3,8 @@
 // metric against a swept parameter, and the selection exported as CSV (one
 // table on the common time grid) or Parquet (one file per run).
 
-import { download, get, post, saveBlob } from "./api.js";
-import { runColor } from "./colors.js";
+import { download, get, saveBlob } from "./api.js";
+import { OUTCOME_COLORS, runColor } from "./colors.js";
 import { fmt, h, toast } from "./dom.js";
 import { scatterPlot, TracePlot } from "./plots.js";
 import { columnUnit, metricDisplay } from "./units.js";
@@ -14,13 +14,14 @@ export const MAX_OVERLAY = 16;
 const GRID_POINTS = 4000;
 
 /** A CSV of the compare answer: time, then one column per run and trace column. */
-export function compareCsv(answer, labels) {
-  const header = ["time_s"];
+export function compareCsv(answer, labels, { si = false } = {}) {
+  const header = ["time (s)"];
   const cols = [];
   for (const runId of Object.keys(answer.runs)) {
     for (const c of answer.columns) {
-      header.push(`${labels[runId] || runId}:${c}`);
-      cols.push(answer.runs[runId][c]);
+      const u = si ? { unit: "SI", scale: 1 } : columnUnit(c);
+      header.push(`${labels[runId] || runId}:${c} (${u.unit || "1"})`);
+      cols.push(answer.runs[runId][c].map((v) => (v === null ? null : u.scale === 1 ? v : Number((v * u.scale).toPrecision(10)))));
     }
   }
   const lines = [header.map(csvCell).join(",")];
@@ -32,10 +33,66 @@ export function compareCsv(answer, labels) {
 
 const csvCell = (s) => (/[",\n]/.test(s) ? `"${s.replace(/"/g, '""')}"` : s);
 
+/** The numeric parameters that differ between runs (the swept ones of a sweep). */
+export function sweptKeys(records) {
+  if (records.length < 2) return [];
+  const keys = [...new Set(records.flatMap((r) => Object.keys(r.params || {})))];
+  return keys.filter((k) => {
+    const vals = records.map((r) => r.params?.[k]);
+    return vals.every((v) => typeof v === "number") && new Set(vals).size > 1;
+  });
+}
+
+/** Records sorted by their swept values (first key first), then by name. */
+export function sortBySwept(records, keys) {
+  return [...records].sort((a, b) => {
+    for (const k of keys) {
+      const d = (a.params?.[k] ?? 0) - (b.params?.[k] ?? 0);
+      if (d) return d;
+    }
+    return String(a.name).localeCompare(String(b.name));
+  });
+}
+
+/**
+ * Every run's traces on one time grid that covers the longest run: a run that
+ * ended early (a fall) is blank after its end. The answer has the shape of
+ * POST /api/compare's: {time, columns, runs: {id: {col: values}}, outcomes}.
+ */
+export async function overlayTraces(ids, columns, records) {
+  const got = await Promise.all(ids.map((id) => get(`/api/runs/${id}/traces`, { columns: columns.join(","), max_points: GRID_POINTS })));
+  let longest = got[0];
+  for (const g of got) if (g.data.time.at(-1) > longest.data.time.at(-1)) longest = g;
+  const time = longest.data.time;
+  const runs = {};
+  const outcomes = {};
+  got.forEach((g, k) => {
+    const id = ids[k];
+    const t = g.data.time;
+    runs[id] = {};
+    for (const c of columns) {
+      const y = g.data[c] || [];
+      let j = 0;
+      runs[id][c] = time.map((x) => {
+        if (x > t.at(-1) + 1e-9) return null;
+        while (j < t.length - 2 && t[j + 1] < x) j++;
+        const t0 = t[j], t1 = t[j + 1] ?? t0;
+        const y0 = y[j], y1 = y[j + 1] ?? y0;
+        if (y0 === null || y1 === null || y0 === undefined) return y0 ?? null;
+        return t1 > t0 ? y0 + ((y1 - y0) * (x - t0)) / (t1 - t0) : y0;
+      });
+    }
+    outcomes[id] = records[id]?.outcome || "completed";
+  });
+  return { time, columns: [...columns], runs, outcomes };
+}
+
 export class CompareView {
   /** @param {HTMLElement} root @param {{viewer: import("./viewer.js").ViewerLink, onSelection:(ids)=>void}} o */
-  constructor(root, { viewer, onSelection }) {
+  constructor(root, { viewer, onSelection, fieldLabel }) {
     this.root = root;
+    this.fieldLabel = fieldLabel || ((p) => ({ label: p, unit: "", scale: 1 }));
+    this.sweepId = null;
     this.viewer = viewer;
     this.onSelection = onSelection || (() => {});
     this.ids = [];
@@ -64,25 +121,44 @@ export class CompareView {
   set(ids) {
     this.ids = [...new Set(ids)];
     this.sweepRecords = null;
+    this.sweepId = null;
     this.onSelection(this.ids);
   }
 
-  /** All runs of a sweep: the sweep view uses them all, the overlay the first 16. */
+  /** All runs of a sweep, sorted by the swept values: the sweep view uses them all, the overlay the first 16. */
   async setSweep(sweepId) {
+    if (this.sweepId === sweepId && this.sweepRecords) return;
     const page = await get("/api/runs", { sweep_id: sweepId, limit: 1000 });
-    this.sweepRecords = page.items;
-    this.ids = page.items.slice(0, MAX_OVERLAY).map((r) => r.run_id);
     for (const r of page.items) this.records[r.run_id] = r;
+    const swept = sweptKeys(page.items);
+    this.sweepRecords = sortBySwept(page.items, swept);
+    this.sweepId = sweepId;
+    this.ids = this.sweepRecords.slice(0, MAX_OVERLAY).map((r) => r.run_id);
     this.onSelection(this.ids);
   }
 
+  /** The parameters that differ between the compared runs (numbers), in display units. */
+  swept() {
+    return sweptKeys(this.ids.map((id) => this.records[id]).filter(Boolean));
+  }
+
+  /** Each run's label: its swept values ("hip tilt Gain 0.5"), else its name and id. */
   labels() {
     const out = {};
+    const keys = this.swept().slice(0, 3);
     for (const id of this.ids) {
       const r = this.records[id];
-      out[id] = r ? `${r.name} ${id.slice(4, 10)}` : id;
+      if (r && keys.length) {
+        out[id] = keys.map((k) => this._paramText(k, r.params[k])).join(", ");
+      } else out[id] = r ? `${r.name} ${id.slice(4, 10)}` : id;
     }
     return out;
+  }
+
+  _paramText(key, value) {
+    const f = this.fieldLabel(key);
+    const v = typeof value === "number" ? fmt(value * (f.scale || 1)) : String(value ?? "–");
+    return `${f.label} ${v}${f.unit && f.unit !== "1" ? ` ${f.unit}` : ""}`;
   }
 
   async render() {
@@ -95,6 +171,8 @@ export class CompareView {
       this.root.replaceChildren(h("p", { class: "error" }, err.message));
       return;
     }
+    const order = sortBySwept(this.ids.map((id) => this.records[id]).filter(Boolean), this.swept()).map((r) => r.run_id);
+    if (order.length === this.ids.length) this.ids = order;
     if (this.ids.length < 2) {
       this.root.replaceChildren(
         this._chips(),
@@ -154,7 +232,8 @@ export class CompareView {
         "div",
         { class: "actions" },
         h("button", { type: "button", onclick: () => this._ghosts(), disabled: !this.viewer.available }, "Show in 3D as ghosts"),
-        h("button", { type: "button", id: "export-csv", onclick: () => this.exportCsv() }, "Export CSV"),
+        h("button", { type: "button", id: "export-csv", title: "In the units shown (deg, cm), units in the header", onclick: () => this.exportCsv() }, "Export CSV (deg, cm)"),
+        h("button", { type: "button", id: "export-csv-si", title: "In SI units (rad, m)", onclick: () => this.exportCsv({ si: true }) }, "CSV (SI)"),
         h("button", { type: "button", id: "export-parquet", onclick: () => this.exportParquet() }, "Export Parquet (one file per run)"),
       ),
     );
@@ -164,9 +243,9 @@ export class CompareView {
     const box = this.root.querySelector("#compare-plots");
     for (const p of this.plots) p.destroy();
     this.plots = [];
-    box.replaceChildren(h("p", { class: "hint" }, "Resampling the runs onto one time grid…"));
+    box.replaceChildren(h("p", { class: "hint" }, "Loading the runs' traces…"));
     try {
-      this.answer = await post("/api/compare", { run_ids: this.ids.slice(0, MAX_OVERLAY), columns: this.chosen, max_points: GRID_POINTS });
+      this.answer = await overlayTraces(this.ids.slice(0, MAX_OVERLAY), this.chosen, this.records);
     } catch (err) {
       box.replaceChildren(h("p", { class: "error" }, err.message));
       return;
@@ -184,6 +263,7 @@ export class CompareView {
         values: this.answer.runs[id][c].map((v) => (v === null ? null : v * u.scale)),
       }));
       this.plots.push(new TracePlot(holder, { title: u.label, x: this.answer.time, series, syncKey: "compare", onHover: (t) => this.viewer.seek(t) }));
+      holder.dataset.tmax = String(this.answer.time.at(-1));
     }
     this._fillParams();
   }
@@ -191,20 +271,29 @@ export class CompareView {
   _fillParams() {
     const card = this.root.querySelector("#params-body");
     if (!card || !this.answer) return;
-    const diff = this.answer.parameters.differing;
-    const keys = Object.keys(diff);
-    const ids = Object.keys(this.answer.runs);
+    const ids = this.ids.slice(0, MAX_OVERLAY);
+    const recs = ids.map((id) => this.records[id]).filter(Boolean);
+    const all = [...new Set(recs.flatMap((r) => Object.keys(r.params || {})))];
+    const keys = all.filter((k) => k !== "name" && new Set(recs.map((r) => JSON.stringify(r.params?.[k] ?? null))).size > 1);
     const labels = this.labels();
+    const value = (k, v) => {
+      if (v === undefined || v === null) return "–";
+      const f = this.fieldLabel(k);
+      return typeof v === "number" ? fmt(v * (f.scale || 1)) : String(v);
+    };
     card.replaceChildren(
       keys.length
         ? h(
             "table",
             { class: "diff" },
-            h("thead", {}, h("tr", {}, h("th", {}, "parameter"), ids.map((id, i) => h("th", { style: `color:${runColor(i)}` }, labels[id])))),
-            h("tbody", {}, keys.map((k) => h("tr", {}, h("th", { scope: "row" }, h("code", {}, k)), ids.map((id) => h("td", {}, fmt(diff[k][id] ?? null)))))),
+            h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "run"), keys.map((k) => {
+              const f = this.fieldLabel(k);
+              return h("th", { scope: "col", title: k }, `${f.label}${f.unit ? ` (${f.unit})` : ""}`);
+            }))),
+            h("tbody", {}, ids.map((id, i) => h("tr", {}, h("th", { scope: "row", style: `color:${runColor(i)}` }, labels[id]), keys.map((k) => h("td", {}, value(k, this.records[id]?.params?.[k])))))),
           )
         : h("p", { class: "hint" }, "The runs have the same parameters."),
-      h("p", { class: "hint" }, `${this.answer.parameters.n_common} parameters are the same in every run.`),
+      h("p", { class: "hint" }, `${all.length - keys.length} parameters are the same in every run.`),
     );
   }
 
@@ -215,30 +304,33 @@ export class CompareView {
   _metricsCard() {
     const keys = [...new Set(this.ids.flatMap((id) => Object.keys(this.records[id]?.metrics || {})))].filter((k) => k !== "n_samples");
     const labels = this.labels();
+    // One row per run (16 runs stay inside the card, which scrolls), one column per metric.
     return h(
       "section",
       { class: "card", "aria-labelledby": "cmp-metrics-title" },
       h("h3", { id: "cmp-metrics-title" }, "Metrics side by side"),
       h(
         "table",
-        { class: "diff" },
-        h("thead", {}, h("tr", {}, h("th", {}, "metric"), this.ids.map((id, i) => h("th", { style: `color:${runColor(i)}` }, labels[id])))),
+        { class: "diff", id: "cmp-metrics" },
+        h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "run"), h("th", { scope: "col" }, "outcome"), keys.map((k) => {
+          const d = metricDisplay(k, 0);
+          return h("th", { scope: "col", title: k }, `${d.label}${d.unit ? ` (${d.unit})` : ""}`);
+        }))),
         h(
           "tbody",
           {},
-          h("tr", {}, h("th", { scope: "row" }, "outcome"), this.ids.map((id) => h("td", {}, this.records[id]?.outcome || "–"))),
-          keys.map((k) => {
-            const label = metricDisplay(k, 0);
-            return h(
+          this.ids.map((id, i) =>
+            h(
               "tr",
               {},
-              h("th", { scope: "row" }, `${label.label}${label.unit ? ` (${label.unit})` : ""}`),
-              this.ids.map((id) => {
+              h("th", { scope: "row", style: `color:${runColor(i)}` }, labels[id]),
+              h("td", {}, this.records[id]?.outcome || "–"),
+              keys.map((k) => {
                 const v = this.records[id]?.metrics?.[k];
                 return h("td", {}, v === undefined ? "–" : fmt(metricDisplay(k, v).value));
               }),
-            );
-          }),
+            ),
+          ),
         ),
       ),
     );
@@ -256,7 +348,7 @@ export class CompareView {
       card.append(h("p", { class: "hint" }, "No numeric parameter differs between these runs (a sweep varies one)."));
       return card;
     }
-    const xSel = h("select", { id: "sweep-x" }, numericParams.map((k) => h("option", { value: k }, k)));
+    const xSel = h("select", { id: "sweep-x" }, numericParams.map((k) => h("option", { value: k, title: k }, this.fieldLabel(k).label)));
     const ySel = h("select", { id: "sweep-y" }, metrics.map((k) => h("option", { value: k, selected: k === "com_angle_rms_rad" }, metricDisplay(k, 0).label)));
     const plotBox = h("div", { class: "plot", id: "sweep-plot" });
     const draw = () => {
@@ -266,10 +358,13 @@ export class CompareView {
       const y = ySel.value;
       const groups = ["completed", "fell", "unstable"].map((outcome, i) => {
         const rs = records.filter((r) => r.outcome === outcome && r.metrics[y] !== undefined);
-        return { label: outcome, color: ["#2f9e44", "#e03131", "#f08c00"][i], x: rs.map((r) => r.params[x]), y: rs.map((r) => metricDisplay(y, r.metrics[y]).value) };
+        const f = this.fieldLabel(x);
+        return { label: outcome, color: OUTCOME_COLORS[outcome] || ["#2b8a3e", "#c92a2a", "#b35c00"][i], x: rs.map((r) => r.params[x] * (f.scale || 1)), y: rs.map((r) => metricDisplay(y, r.metrics[y]).value) };
       }).filter((g) => g.x.length);
       const unit = metricDisplay(y, 0).unit;
-      this.sweepPlot = scatterPlot(plotBox, { title: `${metricDisplay(y, 0).label} against ${x}`, xLabel: x, yLabel: `${metricDisplay(y, 0).label}${unit ? ` (${unit})` : ""}`, groups });
+      const f = this.fieldLabel(x);
+      const xLabel = `${f.label}${f.unit ? ` (${f.unit})` : ""}`;
+      this.sweepPlot = scatterPlot(plotBox, { title: `${metricDisplay(y, 0).label} against ${f.label}`, xLabel, yLabel: `${metricDisplay(y, 0).label}${unit ? ` (${unit})` : ""}`, groups });
     };
     xSel.addEventListener("change", draw);
     ySel.addEventListener("change", draw);
@@ -290,9 +385,9 @@ export class CompareView {
     }
   }
 
-  exportCsv() {
+  exportCsv({ si = false } = {}) {
     if (!this.answer) return;
-    const csv = compareCsv(this.answer, this.labels());
+    const csv = compareCsv(this.answer, this.labels(), { si });
     saveBlob(new Blob([csv], { type: "text/csv" }), `declab-compare-${this.ids.length}-runs.csv`);
   }
 

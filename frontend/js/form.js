@@ -218,9 +218,10 @@ export class ExperimentForm {
     );
     const fields = proto.fields.map((d) => {
       const path = `stimuli.${i}.${d.key}`;
-      if (d.kind === "select") return this._select(path, d.label, d.options.map((o) => [o, String(o)]), s[d.key] ?? d.value, true);
-      if (d.kind === "link") return this._select(path, d.label, this.layout.links.map((l) => [l, l]), s[d.key] ?? this.layout.links.at(-1));
-      if (d.kind === "joint") return this._select(path, d.label, this.layout.joints.map((j) => [j, j]), s[d.key] ?? this.layout.joints.at(-1));
+      const loc = `stimuli.${i}.${s.protocol}.${d.key}`;
+      if (d.kind === "select") return this._select(path, d.label, d.options.map((o) => [o, String(o)]), s[d.key] ?? d.value, true, { loc });
+      if (d.kind === "link") return this._select(path, d.label, this.layout.links.map((l) => [l, l]), s[d.key] ?? this.layout.links.at(-1), false, { loc });
+      if (d.kind === "joint") return this._select(path, d.label, this.layout.joints.map((j) => [j, j]), s[d.key] ?? this.layout.joints.at(-1), false, { loc });
       // The spec names a stimulus field by its index and protocol (the union's tag).
       return this._number(path, d, s[d.key] === undefined ? d.value : s[d.key], `stimuli.${i}.${s.protocol}.${d.key}`);
     });
@@ -290,16 +291,30 @@ export class ExperimentForm {
   }
 
   // -------------------------------------------------------------- inputs
-  _wrap(path, label, control, { unit, hint, id }) {
+  _wrap(path, label, control, { unit, hint, id, loc = path }) {
     const err = h("p", { class: "field-error", id: `${id}-err`, hidden: true, "aria-live": "polite" });
+    const doc = this._docFor(loc, id, control);
     return h(
       "div",
       { class: "field", "data-field": path },
       h("label", { for: id }, label, unit ? h("span", { class: "unit" }, ` (${unit})`) : null, h("span", { class: "set-dot", title: "set: sent to the server", "aria-hidden": "true" }, " •")),
       control,
       hint ? h("p", { class: "hint", id: `${id}-hint` }, hint) : null,
+      doc,
       err,
     );
+  }
+
+  /**
+   * The field's explanation from the spec's schema (its OpenAPI description):
+   * shown while the field is hovered or focused, and read with the input.
+   */
+  _docFor(loc, id, control) {
+    const text = this.schema?.describe(loc);
+    if (!text) return null;
+    const input = control.matches?.("input,select,textarea") ? control : control.querySelector?.("input[data-path],select,textarea");
+    if (input) input.setAttribute("aria-describedby", `${input.getAttribute("aria-describedby") || ""} ${id}-doc`.trim());
+    return h("p", { class: "doc", id: `${id}-doc`, role: "note" }, text);
   }
 
   _text(path, label, value, hint) {
@@ -308,7 +323,7 @@ export class ExperimentForm {
     return this._wrap(path, label, input, { hint, id });
   }
 
-  _select(path, label, options, value, numeric = false, { optional = false, explicit = true } = {}) {
+  _select(path, label, options, value, numeric = false, { optional = false, explicit = true, loc = path } = {}) {
     const id = nextId();
     const sel = h(
       "select",
@@ -316,7 +331,7 @@ export class ExperimentForm {
       options.map(([v, text]) => h("option", { value: String(v), selected: String(v) === String(value) }, text)),
     );
     if (optional && explicit) sel.dataset.explicit = "1";
-    const wrap = this._wrap(path, label, sel, { id });
+    const wrap = this._wrap(path, label, sel, { id, loc });
     if (optional) wrap.classList.toggle("is-set", explicit);
     return wrap;
   }
@@ -331,6 +346,7 @@ export class ExperimentForm {
       { class: `field field-check${optional && explicit ? " is-set" : ""}`, "data-field": path },
       box,
       h("label", { for: id }, label, h("span", { class: "set-dot", "aria-hidden": "true" }, " •")),
+      this._docFor(path.replace(/\.enabled$/, ""), id, box),
       err,
     );
     return wrap;
@@ -396,6 +412,7 @@ export class ExperimentForm {
       unit: d.unit,
       hint: [dflt, allowed].filter(Boolean).join(" · "),
       id,
+      loc,
     });
     if (d.optional) wrap.classList.toggle("is-set", explicit);
     return wrap;
@@ -503,7 +520,10 @@ export class ExperimentForm {
         unplaced.push({ ...err, path });
         continue;
       }
-      this._markError(target, messageFor(err, target.input));
+      // The form's own range message (label, range, display unit) is clearer
+      // than the server's; it wins when both see the same problem.
+      const mine = target.input?.type === "number" ? rangeProblem(target.input) : "";
+      this._markError(target, mine || messageFor(err, target.input));
       first = first || target.input || target.field;
     }
     if (first) {
@@ -557,6 +577,53 @@ export class ExperimentForm {
       }
     }
     return null;
+  }
+
+  /** Scroll to and focus the first field marked with an error. */
+  focusFirstError() {
+    const field = $(".has-error", this.form);
+    if (!field) return;
+    for (let d = field.closest("details"); d; d = d.parentElement?.closest("details")) d.open = true;
+    field.scrollIntoView({ block: "center" });
+    $("input[data-path],select,textarea", field)?.focus({ preventScroll: true });
+  }
+
+  /** Show a lesson's field: open its sections, mark it, focus it. */
+  highlight(path) {
+    for (const el of $$(".field.is-focus", this.form)) el.classList.remove("is-focus");
+    if (!path) return;
+    const input = $(`[data-path="${cssEscape(path)}"]:is(input,select)`, this.form);
+    const field = input?.closest(".field");
+    if (!field) return;
+    for (let d = field.closest("details"); d; d = d.parentElement?.closest("details")) d.open = true;
+    field.classList.add("is-focus");
+    field.scrollIntoView({ block: "center" });
+    input.focus({ preventScroll: true });
+  }
+
+  /**
+   * How a spec field is shown here: {label, unit, scale} (scale: spec -> display),
+   * from the field's input when the form has one, else from its last segment.
+   */
+  fieldInfo(path) {
+    const input = $(`[data-path="${cssEscape(path)}"]:is(input,select)`, this.form);
+    const parts = path.split(".");
+    if (input) {
+      const field = input.closest(".field");
+      const label = $("label", field)?.childNodes[0]?.textContent?.trim() || parts.at(-1);
+      const unit = $(".unit", field)?.textContent.replace(/[()]/g, "").trim() || "";
+      const where = [];
+      const module = input.closest(".module")?.dataset.path?.split(".").at(-1);
+      const estimate = input.closest(".estimate")?.querySelector("legend")?.textContent;
+      if (module) where.push(module);
+      if (estimate) where.push(estimate.toLowerCase());
+      return { label: [...where, label].join(" "), unit, scale: Number(input.dataset.scale || 1) };
+    }
+    const m = path.match(/^controller\.modules\.([^.]+)\.(?:([a-z]+)\.)?([a-z_]+)$/);
+    const servo = { kp_mgh: ["Kp", "% of m·g·h"], kd_mgh: ["Kd", "% of m·g·h·s"], ki_mgh: ["Ki", "% of m·g·h/s"], passive_k_mgh: ["passive stiffness", "% of m·g·h"], passive_d_mgh: ["passive damping", "% of m·g·h·s"] };
+    if (m && !m[2] && servo[m[3]]) return { label: `${m[1]} ${servo[m[3]][0]}`, unit: servo[m[3]][1], scale: 100 };
+    const unit = (parts.at(-1).match(/_(deg|hz|s|ms|n|m|cm|kg)$/i) || [])[1] || "";
+    return { label: parts.filter((p) => !["controller", "modules", "stimuli"].includes(p) && !/^\d+$/.test(p)).join(" ").replace(/_(deg|hz|s|ms|n|m|cm|kg)$/i, "").replace(/_/g, " "), unit: unit === "hz" ? "Hz" : unit === "n" ? "N" : unit, scale: 1 };
   }
 
   clearError(input) {

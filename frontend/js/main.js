@@ -6,6 +6,7 @@ import { CompareView } from "./compare.js";
 import { $, $$, fmt, h, toast } from "./dom.js";
 import { ExperimentForm, locToPath } from "./form.js";
 import { JobQueue } from "./queue.js";
+import { LessonsView } from "./lessons.js";
 import { ResultsView } from "./results.js";
 import { RunList } from "./runs.js";
 import { ViewerLink } from "./viewer.js";
@@ -13,6 +14,8 @@ import { ViewerLink } from "./viewer.js";
 const app = {};
 
 // ------------------------------------------------------------------ tabs
+const TABS = ["results", "compare", "runs", "lessons"];
+
 function selectTab(name) {
   for (const btn of $$("[role=tab]")) {
     const on = btn.id === `tab-btn-${name}`;
@@ -20,10 +23,9 @@ function selectTab(name) {
     btn.tabIndex = on ? 0 : -1;
     $(`#${btn.getAttribute("aria-controls")}`).hidden = !on;
   }
-  // The 3D view sits beside results and comparisons; the run list takes the width.
-  $("#view-grid").classList.toggle("no-viewer", name === "runs");
-  if (name === "compare") app.compare.render();
-  if (name === "runs") app.runs.search();
+  // The 3D view sits beside results and comparisons; the run list and the lessons take the width.
+  $("#view-grid").classList.toggle("no-viewer", name === "runs" || name === "lessons");
+  app.tab = name;
   // Plots created while hidden have no width: let them measure again.
   window.dispatchEvent(new Event("resize"));
 }
@@ -31,7 +33,7 @@ function selectTab(name) {
 function setupTabs() {
   const tabs = $$("[role=tab]");
   tabs.forEach((btn, i) => {
-    btn.addEventListener("click", () => selectTab(btn.id.replace("tab-btn-", "")));
+    btn.addEventListener("click", () => go(tabAddress(btn.id.replace("tab-btn-", ""))));
     btn.addEventListener("keydown", (e) => {
       const d = e.key === "ArrowRight" ? 1 : e.key === "ArrowLeft" ? -1 : 0;
       if (!d) return;
@@ -42,12 +44,78 @@ function setupTabs() {
   });
 }
 
+// --------------------------------------------------------------- addresses
+// Every view has an address: / (results), /runs/<id> (one run), /runs?tag=…
+// (the run table and its search), /compare?runs=a,b or ?sweep=<id>,
+// /lessons and /lessons/<id>. The server answers index.html for all of them.
+
+/** The address of a tab as it stands now. */
+function tabAddress(name) {
+  if (name === "results") return app.results.runId ? `/runs/${app.results.runId}` : "/";
+  if (name === "compare") return compareAddress();
+  if (name === "runs") return app.runs.address();
+  if (name === "lessons") return app.lessons.lesson ? `/lessons/${app.lessons.lesson.id}` : "/lessons";
+  return "/";
+}
+
+function compareAddress() {
+  if (app.compare.sweepId) return `/compare?sweep=${encodeURIComponent(app.compare.sweepId)}`;
+  return app.compare.ids.length ? `/compare?runs=${app.compare.ids.join(",")}` : "/compare";
+}
+
+/** Go to an address (a new history entry unless `replace`) and show its view. */
+async function go(address, { replace = false } = {}) {
+  const here = location.pathname + location.search;
+  if (address !== here) history[replace ? "replaceState" : "pushState"]({}, "", address);
+  await showAddress();
+}
+
+/** Only record the address of what is shown (a view changed in place). */
+function note(address) {
+  if (address !== location.pathname + location.search) history.replaceState({}, "", address);
+}
+
+async function showAddress() {
+  const path = location.pathname.replace(/\/+$/, "") || "/";
+  const q = new URLSearchParams(location.search);
+  const parts = path.split("/").filter(Boolean);
+  try {
+    if (parts[0] === "runs" && parts[1]) {
+      selectTab("results");
+      if (app.results.runId !== parts[1]) await app.results.open(parts[1]);
+      document.title = `${app.results.record?.name || parts[1]} · DEC Lab`;
+    } else if (parts[0] === "runs") {
+      selectTab("runs");
+      app.runs.fromQuery(q);
+      await app.runs.search();
+      document.title = "Runs · DEC Lab";
+    } else if (parts[0] === "compare") {
+      selectTab("compare");
+      if (q.get("sweep")) await app.compare.setSweep(q.get("sweep"));
+      else if (q.get("runs") !== null) app.compare.set(q.get("runs").split(",").filter(Boolean));
+      await app.compare.render();
+      document.title = "Compare · DEC Lab";
+    } else if (parts[0] === "lessons") {
+      selectTab("lessons");
+      if (parts[1]) await app.lessons.open(decodeURIComponent(parts[1]));
+      else await app.lessons.list();
+      document.title = `${app.lessons.lesson?.title || "Lessons"} · DEC Lab`;
+    } else {
+      selectTab("results");
+      document.title = "DEC Lab: humanoid posture control";
+    }
+  } catch (err) {
+    toast(err.message, "error");
+  }
+}
+
 // --------------------------------------------------------------- presets
 async function loadPresets() {
   const sel = $("#preset");
   try {
     const list = await get("/api/presets");
-    for (const p of list.items) sel.append(h("option", { value: p.name, title: p.description }, presetLabel(p)));
+    const items = [...list.items].sort((a, b) => presetRank(a) - presetRank(b) || presetLabel(a).localeCompare(presetLabel(b)));
+    for (const p of items) sel.append(h("option", { value: p.name, title: `${p.name}: ${p.description}` }, presetLabel(p)));
     for (const e of list.errors) sel.append(h("option", { value: "", disabled: true }, `${e.name} (does not load)`));
     app.presets = Object.fromEntries(list.items.map((p) => [p.name, p]));
   } catch (err) {
@@ -56,21 +124,45 @@ async function loadPresets() {
   sel.addEventListener("change", () => loadPreset(sel.value));
 }
 
-function presetLabel(p) {
-  if (p.tags.includes("fig3")) return `Paper Fig. 3: support tilt (${p.name})`;
-  if (p.tags.includes("fig4")) return `Paper Fig. 4: trunk lean (${p.name})`;
-  return p.name;
+/** A preset by its human title: the paper's figures by name, the others by their description. */
+export function presetLabel(p) {
+  if (p.tags.includes("fig3")) return "Paper Fig. 3: support tilt, four-link humanoid";
+  if (p.tags.includes("fig4")) return "Paper Fig. 4: voluntary trunk lean, four-link humanoid";
+  return p.description || p.name;
+}
+
+const presetRank = (p) => (p.tags.includes("fig3") ? 0 : p.tags.includes("fig4") ? 1 : 2);
+
+function presetTitle(name) {
+  const p = app.presets?.[name];
+  return p ? presetLabel(p) : name;
 }
 
 async function loadPreset(name) {
-  if (!name) return;
+  if (!name) return false;
   try {
-    await app.form.load(await get(`/api/presets/${name}`));
-    $("#preset-desc").textContent = app.presets?.[name]?.description || "";
-    toast(`Loaded preset ${name}`);
+    await loadSpec(await get(`/api/presets/${name}`));
+    $("#preset").value = name;
+    const p = app.presets?.[name];
+    $("#preset-desc").textContent = p ? `${p.description} (${name})` : "";
+    toast(`Loaded the preset ${presetTitle(name)}`);
+    return true;
   } catch (err) {
     toast(`Cannot load preset ${name}: ${err.message}`, "error");
+    return false;
   }
+}
+
+/** Put a spec into the form; the launch errors of the old one no longer apply. */
+async function loadSpec(spec) {
+  await app.form.load(spec);
+  clearLaunchErrors();
+}
+
+function clearLaunchErrors() {
+  const box = $("#launch-errors");
+  box.hidden = true;
+  box.replaceChildren();
 }
 
 // ---------------------------------------------------------------- launch
@@ -90,8 +182,16 @@ function showLaunchErrors(errors, prefix) {
 }
 
 async function launchRun() {
-  $("#launch-errors").hidden = true;
+  clearLaunchErrors();
+  // The form's own range checks first: their messages (with the field's label,
+  // range and unit) stay; nothing is sent while one fails.
   app.form.clearErrors();
+  if (!app.form.checkRanges()) {
+    $("#launch-errors").replaceChildren(h("strong", {}, "Please correct the marked fields."));
+    $("#launch-errors").hidden = false;
+    app.form.focusFirstError();
+    return;
+  }
   const spec = app.form.readSpec();
   const button = $("#launch");
   button.disabled = true;
@@ -154,6 +254,12 @@ async function launchSweep() {
   const box = $("#sweep-errors");
   box.hidden = true;
   app.form.clearErrors();
+  if (!app.form.checkRanges()) {
+    box.textContent = "Please correct the marked fields of the experiment first.";
+    box.hidden = false;
+    app.form.focusFirstError();
+    return;
+  }
   const opt = $("#sweep-param").selectedOptions[0];
   if (!opt) return;
   const scale = Number(opt.dataset.scale || 1);
@@ -162,6 +268,7 @@ async function launchSweep() {
   try {
     const created = await post("/api/sweeps", request);
     toast(`Queued a sweep of ${created.n_points} runs`);
+    app.lastSweep = created.sweep_id;
     app.queue.poll();
   } catch (err) {
     if (err instanceof ApiError && err.status === 422) {
@@ -189,7 +296,7 @@ async function applyJson() {
   const box = $("#json-error");
   box.hidden = true;
   try {
-    await app.form.load(JSON.parse($("#spec-json").value));
+    await loadSpec(JSON.parse($("#spec-json").value));
   } catch (err) {
     box.textContent = `Not valid JSON: ${err.message}`;
     box.hidden = false;
@@ -271,7 +378,11 @@ async function init() {
   });
   app.compare = new CompareView($("#compare"), {
     viewer: app.viewer,
-    onSelection: (ids) => ($("#compare-count").textContent = String(ids.length)),
+    fieldLabel: (path) => app.form.fieldInfo(path),
+    onSelection: (ids) => {
+      $("#compare-count").textContent = String(ids.length);
+      if (app.tab === "compare") note(compareAddress());
+    },
   });
   app.results = new ResultsView($("#results"), {
     viewer: app.viewer,
@@ -279,18 +390,29 @@ async function init() {
       app.compare.add(id);
       toast(`Added to the comparison (${app.compare.ids.length} runs)`);
     },
-    onLoadSpec: (spec) => app.form.load(spec).then(() => toast("Loaded the run's spec into the form")),
+    onLoadSpec: (spec) => loadSpec(spec).then(() => toast("Loaded the run's spec into the form")),
+    onOpened: (record) => app.lessons.evaluate(record),
   });
   app.runs = new RunList($("#run-search"), $("#runs-table"), {
     onOpen: (id) => openRun(id),
     isSelected: (id) => app.compare.has(id),
     onToggle: (id, on) => (on ? app.compare.add(id) : app.compare.remove(id)),
+    onAddress: (address) => (app.tab === "runs" ? go(address) : null),
+    onSweep: (sweepId) => openSweep(sweepId),
+    fieldLabel: (path) => app.form.fieldInfo(path),
+  });
+  app.lessons = new LessonsView($("#lessons"), $("#lesson-banner"), {
+    onOpen: (id) => go(id ? `/lessons/${id}` : "/lessons"),
+    presetTitle,
+    onLoadPreset: async (lesson) => {
+      if (await loadPreset(lesson.preset)) app.form.highlight(lesson.focus);
+    },
   });
   app.queue = new JobQueue($("#queue"), {
     onDone: (job) => {
       if (job.state === "done") {
         toast(`${job.name}: ${job.outcome || "done"}`);
-        openRun(job.run_id);
+        if (!job.sweep_id) openRun(job.run_id);
       } else toast(`${job.name}: ${job.state}${job.error ? `: ${job.error.split("\n")[0]}` : ""}`, "error");
     },
     onOpen: (runId, sweepId) => (sweepId ? openSweep(sweepId) : openRun(runId)),
@@ -308,6 +430,7 @@ async function init() {
     $("#preset").value = "";
     $("#preset-desc").textContent = "";
     await app.form.reset();
+    clearLaunchErrors();
     toast("Reset to the library defaults");
   });
   $("#launch-sweep").addEventListener("click", launchSweep);
@@ -315,29 +438,33 @@ async function init() {
   for (const id of ["#sweep-from", "#sweep-to", "#sweep-steps"]) $(id).addEventListener("input", showSweepPreview);
   $("#json").addEventListener("toggle", refreshJson);
   $("#apply-json").addEventListener("click", applyJson);
-  $("#compare-selected").addEventListener("click", () => selectTab("compare"));
+  $("#compare-selected").addEventListener("click", () => {
+    app.compare.sweepId = null;
+    go(compareAddress());
+  });
+  $("#top-lessons").addEventListener("click", (e) => {
+    if (e.ctrlKey || e.metaKey || e.shiftKey) return;
+    e.preventDefault();
+    go(tabAddress("lessons"));
+  });
   $("#runs-prev").addEventListener("click", () => app.runs.page(-1));
   $("#runs-next").addEventListener("click", () => app.runs.page(1));
+  window.addEventListener("popstate", () => showAddress());
 
   await checkHealth();
   setInterval(checkHealth, 15000);
   await Promise.all([loadPresets(), app.form.reset(), setupViewer()]);
   app.queue.start();
+  await showAddress();
   document.body.dataset.ready = "1";
 }
 
 async function openRun(runId) {
-  selectTab("results");
-  await app.results.open(runId);
+  await go(`/runs/${runId}`);
 }
 
 async function openSweep(sweepId) {
-  try {
-    await app.compare.setSweep(sweepId);
-    selectTab("compare");
-  } catch (err) {
-    toast(err.message, "error");
-  }
+  await go(`/compare?sweep=${encodeURIComponent(sweepId)}`);
 }
 
 // For tests and the console: the app's parts.

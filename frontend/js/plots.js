@@ -13,6 +13,15 @@ import uPlot from "../vendor/uplot/uPlot.esm.js";
 
 const HEIGHT = 220;
 
+/** An axis tick: enough digits that neighbouring ticks differ (never a row of "0"). */
+export function tick(v) {
+  if (v === null || v === undefined) return "";
+  if (v === 0) return "0";
+  const a = Math.abs(v);
+  if (a < 1e-3 || a >= 1e6) return v.toExponential(1);
+  return Number(v.toPrecision(4)).toString();
+}
+
 /**
  * Indices that represent samples [i0, i1) in `buckets` columns: each bucket's
  * first, last, and each series' min and max.
@@ -68,7 +77,7 @@ function markerPlugin(plot) {
           const x = Math.round(u.valToPos(t, "x", true));
           const ctx = u.ctx;
           ctx.save();
-          ctx.strokeStyle = "#e8590c";
+          ctx.strokeStyle = "#c2410c";
           ctx.lineWidth = 2 * devicePixelRatio;
           ctx.beginPath();
           ctx.moveTo(x, u.bbox.top);
@@ -105,7 +114,7 @@ export class TracePlot {
     for (const u of units) scales[u] = { auto: true };
     const axes = [{ label: "time (s)", labelSize: 18, size: 36 }];
     units.slice(0, 2).forEach((u, i) => {
-      axes.push({ scale: u, label: u, labelSize: 18, size: 56, side: i === 0 ? 3 : 1, grid: { show: i === 0 } });
+      axes.push({ scale: u, label: u, labelSize: 18, size: 56, side: i === 0 ? 3 : 1, grid: { show: i === 0 }, values: (pl, splits) => splits.map(tick) });
     });
     const opts = {
       title: o.title,
@@ -241,7 +250,7 @@ export function bodePlots(container, curves) {
   const series = (key) => [
     { label: "f (Hz)" },
     ...curves.map((c) => ({
-      label: c.label,
+      label: key === "gain" ? `${c.label}${c.gainUnit ? ` (${c.gainUnit})` : ""}` : `${c.label} (deg)`,
       stroke: c.color,
       width: c.reference ? 3 : 1.5,
       dash: c.reference ? [6, 4] : undefined,
@@ -251,14 +260,18 @@ export function bodePlots(container, curves) {
     })),
   ];
   const width = Math.max(320, container.clientWidth || 600);
-  const xAxis = { label: "frequency (Hz)" };
+  const xAxis = { label: "frequency (Hz)", values: (u, splits) => splits.map(tick) };
+  // The data's own frequency range (a log axis otherwise runs on to the next decade, 10 Hz).
+  const lo = freqs[0], hi = freqs.at(-1);
+  const xScale = { time: false, distr: 3, range: () => [lo / 1.12, hi * 1.12] };
+  const units = [...new Set(curves.map((c) => c.gainUnit).filter(Boolean))];
   const gain = new uPlot(
     {
       title: "Gain",
       width,
       height: 220,
-      scales: { x: { time: false, distr: 3 }, y: { distr: 3 } },
-      axes: [xAxis, { label: "gain (deg/deg)", size: 60 }],
+      scales: { x: xScale, y: { distr: 3 } },
+      axes: [xAxis, { label: `gain (${units.join(", ") || "deg/deg"})`, size: 60 }],
       series: series("gain"),
     },
     [freqs, ...curves.map((c) => col(c, "gain"))],
@@ -269,7 +282,7 @@ export function bodePlots(container, curves) {
       title: "Phase",
       width,
       height: 220,
-      scales: { x: { time: false, distr: 3 } },
+      scales: { x: xScale },
       axes: [xAxis, { label: "phase (deg)", size: 60 }],
       series: series("phase_deg"),
     },

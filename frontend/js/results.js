@@ -2,7 +2,7 @@
 // traces (platform, segments in space, COM, joint angles, torques by source,
 // estimates against true values, push force) and the Bode plot.
 
-import { download, get } from "./api.js";
+import { download, get, saveBlob } from "./api.js";
 import { seriesColor } from "./colors.js";
 import { fmt, h, timeAgo, toast } from "./dom.js";
 import { bodePlots, TracePlot } from "./plots.js";
@@ -77,13 +77,33 @@ export function visibleColumns(columns, data) {
   return keep.length ? keep : columns.slice(0, 1);
 }
 
+/** Whether the platform stands still: every command (or, without one, the signal) is zero. */
+export function platformStill(columns, data) {
+  const commands = columns.filter((c) => c.endsWith("_command"));
+  const look = commands.length ? commands : columns;
+  return look.every((c) => !data[c] || flat(data[c]));
+}
+
+/** CSV of a traces answer in display units, a header "label (unit)" per column. */
+export function displayCsv(traces) {
+  const cols = traces.columns.filter((c) => c !== "run_id");
+  const units = cols.map((c) => columnUnit(c));
+  const head = cols.map((c, i) => `${c} (${units[i].unit || "1"})`);
+  const lines = [head.join(",")];
+  const n = traces.data[cols[0]]?.length || 0;
+  const scaled = cols.map((c, i) => traces.data[c].map((v) => (v === null || typeof v !== "number" ? "" : units[i].scale === 1 ? v : Number((v * units[i].scale).toPrecision(10)))));
+  for (let k = 0; k < n; k++) lines.push(scaled.map((col) => col[k]).join(","));
+  return lines.join("\n") + "\n";
+}
+
 export class ResultsView {
   /**
    * @param {HTMLElement} root
    * @param {{viewer: import("./viewer.js").ViewerLink, onCompare:(id)=>void, onLoadSpec:(spec)=>void}} o
    */
-  constructor(root, { viewer, onCompare, onLoadSpec }) {
+  constructor(root, { viewer, onCompare, onLoadSpec, onOpened }) {
     this.root = root;
+    this.onOpened = onOpened || (() => {});
     this.viewer = viewer;
     this.onCompare = onCompare;
     this.onLoadSpec = onLoadSpec;
@@ -107,6 +127,7 @@ export class ResultsView {
     if (this.runId !== runId) return;
     this.record = record;
     this.columns = probe.columns;
+    this.onOpened(record);
     this.root.replaceChildren(
       this._header(record),
       h("div", { class: "cards", id: "trace-cards" }),
@@ -122,7 +143,7 @@ export class ResultsView {
     const outcome = h("span", { class: `badge badge-${r.outcome}` }, r.outcome + (r.fall_time ? ` at ${fmt(r.fall_time)} s` : ""));
     const dl = (fmtName) => async () => {
       try {
-        await download(`/api/runs/${r.run_id}/traces?format=${fmtName}`, `${r.name}-${r.run_id.slice(4, 12)}.${fmtName}`);
+        await download(`/api/runs/${r.run_id}/traces?format=${fmtName}`, `${r.name}-${r.run_id.slice(4, 12)}${fmtName === "csv" ? "-si" : ""}.${fmtName}`);
       } catch (err) {
         toast(err.message, "error");
       }
@@ -137,10 +158,22 @@ export class ResultsView {
         { class: "actions" },
         h("button", { type: "button", class: "btn-small", onclick: () => this.onCompare(r.run_id) }, "Add to compare"),
         h("button", { type: "button", class: "btn-small", onclick: () => this._loadSpec() }, "Edit as new experiment"),
-        h("button", { type: "button", class: "btn-small", onclick: dl("csv") }, "CSV"),
+        h("button", { type: "button", class: "btn-small", id: "csv-display", title: "Every column in the units this page shows (deg, cm), with the unit in the header", onclick: () => this.exportCsv() }, "CSV (deg, cm)"),
+        h("button", { type: "button", class: "btn-small", id: "csv-si", title: "Every column in SI units (rad, m), as stored", onclick: dl("csv") }, "CSV (SI)"),
         h("button", { type: "button", class: "btn-small", onclick: dl("parquet") }, "Parquet"),
       ),
     );
+  }
+
+  /** The whole run as CSV in display units, a units header ("hat angle space (deg)"). */
+  async exportCsv() {
+    try {
+      const traces = await get(`/api/runs/${this.runId}/traces`);
+      const blob = new Blob([displayCsv(traces)], { type: "text/csv" });
+      saveBlob(blob, `${this.record.name}-${this.runId.slice(4, 12)}.csv`);
+    } catch (err) {
+      toast(`CSV export failed: ${err.message}`, "error");
+    }
   }
 
   async _loadSpec() {
@@ -210,6 +243,11 @@ export class ResultsView {
 
   _plotGroup(g, container, traces) {
     const data = traces.data;
+    if (g.id === "platform" && platformStill(g.columns, data)) {
+      // A platform that does not move: a flat line at 0 with ticks all "0" says nothing.
+      container.replaceChildren(h("p", { class: "hint platform-still" }, "The platform does not move in this run (no tilt or translation stimulus)."));
+      return;
+    }
     g = { ...g, columns: visibleColumns(g.columns, data) };
     const base = (c) => c.replace(/_(est|true)_/, "_");
     const colorKeys = g.pair ? [...new Set(g.columns.map(base))] : g.columns.map((c) => c.replace(/_command$/, "").replace(/_set_point$/, "_angle"));
@@ -254,7 +292,8 @@ export class ResultsView {
     frf.frf.forEach((entry, k) => {
       Object.entries(entry.segments).forEach(([segment, seg], i) => {
         curves.push({
-          label: `${segment} / ${entry.input} (${entry.gain_unit})`,
+          label: `${segment} / ${entry.input}`,
+          gainUnit: entry.gain_unit,
           color: seriesColor(i + 3 * k),
           ...seg,
         });
@@ -263,7 +302,7 @@ export class ResultsView {
     const tilt = frf.frf.some((e) => e.stimulus === "support_tilt_prts");
     if (tilt) {
       Object.entries(ref.segments).forEach(([segment, r], i) => {
-        curves.push({ label: `human ${segment} (${ref.name})`, color: seriesColor(i), reference: true, ...r });
+        curves.push({ label: `human ${segment} (${ref.name})`, gainUnit: "deg/deg", color: seriesColor(i), reference: true, ...r });
       });
     }
     const notes = [];
@@ -273,7 +312,7 @@ export class ResultsView {
     const score = frf.human_likeness;
     if (score && score.applicable) {
       const parts = Object.entries(score.scores).map(([seg, v]) => `${seg} ${Number(v).toFixed(2)}`);
-      notes.push(`Human likeness against ${score.reference} (0 = identical): ${parts.join(", ")}; mean ${Number(score.mean).toFixed(2)}. ${score.note || ""}`);
+      notes.push(`Human likeness against ${score.reference} (0 = identical to the human mean; larger is less human-like): ${parts.join(", ")}; mean ${Number(score.mean).toFixed(2)}. ${score.note || ""}`);
     }
     if (tilt) notes.push("Dashed: human group means (the data set has no spread, so it is a line, not a band).");
     box.replaceChildren(...notes.map((n) => h("p", { class: "note" }, n)));

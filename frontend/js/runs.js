@@ -1,41 +1,124 @@
-// The run list: search the catalog by tag, protocol, name, outcome, parameter
-// and metric (GET /api/runs), open a run, tick runs to compare.
+// The run table: search the catalog by tag, protocol, name, outcome, parameter
+// and metric (GET /api/runs); sort by any column; choose metric and parameter
+// columns; group by sweep or tag; open a run, tick runs to compare, open a
+// sweep's comparison or its parallel-coordinates view. The search, the sort,
+// the columns and the grouping are all in the address (/runs?tag=…&sort=…).
 
 import { get } from "./api.js";
+import { OUTCOME_COLORS } from "./colors.js";
 import { $, fmt, h, timeAgo } from "./dom.js";
+import { metricDisplay } from "./units.js";
 
-const PAGE = 50;
+const PAGE = 200;
+const QUERY_FIELDS = ["tag", "protocol", "outcome", "name", "where", "metric"];
+const BASE_COLUMNS = [
+  { key: "name", label: "name" },
+  { key: "protocol", label: "protocol" },
+  { key: "outcome", label: "outcome" },
+  { key: "duration_s", label: "duration (s)", num: true },
+  { key: "tags", label: "tags" },
+  { key: "created_at", label: "created", num: true },
+];
+const DEFAULT_METRICS = ["com_angle_rms_rad"];
+const SVG = "http://www.w3.org/2000/svg";
+
+/** The value of a column of a run (for sorting): number, string or undefined. */
+export function cellValue(run, key) {
+  if (key.startsWith("m:")) return run.metrics?.[key.slice(2)];
+  if (key.startsWith("p:")) return run.params?.[key.slice(2)];
+  if (key === "tags") return (run.tags || []).join(",");
+  return run[key];
+}
+
+/** Runs sorted by a column; missing values last in either direction. */
+export function sortRuns(runs, key, dir = "asc") {
+  const sign = dir === "desc" ? -1 : 1;
+  return [...runs].sort((a, b) => {
+    const x = cellValue(a, key);
+    const y = cellValue(b, key);
+    if (x === undefined || x === null) return y === undefined || y === null ? 0 : 1;
+    if (y === undefined || y === null) return -1;
+    if (typeof x === "number" && typeof y === "number") return sign * (x - y);
+    return sign * String(x).localeCompare(String(y), undefined, { numeric: true });
+  });
+}
+
+/** Parameters whose values differ between runs (numbers first), dropping names and seeds. */
+export function varyingParams(runs) {
+  const keys = [...new Set(runs.flatMap((r) => Object.keys(r.params || {})))];
+  return keys.filter((k) => k !== "name" && k !== "description" && new Set(runs.map((r) => JSON.stringify(r.params?.[k] ?? null))).size > 1);
+}
 
 export class RunList {
   /**
    * @param {HTMLFormElement} form  the search form (fields named like the API's query)
    * @param {HTMLElement} table  where the results go
-   * @param {{onOpen:(id)=>void, isSelected:(id)=>boolean, onToggle:(id, on)=>void}} o
+   * @param {object} o  {onOpen, isSelected, onToggle, onAddress, onSweep, fieldLabel}
    */
-  constructor(form, table, { onOpen, isSelected, onToggle }) {
+  constructor(form, table, { onOpen, isSelected, onToggle, onAddress, onSweep, fieldLabel }) {
     this.form = form;
     this.table = table;
     this.onOpen = onOpen;
     this.isSelected = isSelected;
     this.onToggle = onToggle;
+    this.onAddress = onAddress || (() => null);
+    this.onSweep = onSweep || (() => {});
+    this.fieldLabel = fieldLabel || ((p) => ({ label: p, unit: "", scale: 1 }));
     this.offset = 0;
+    this.sort = { key: "created_at", dir: "desc" };
+    this.metricCols = [...DEFAULT_METRICS];
+    this.paramCols = [];
+    this.group = "none";
+    this.items = [];
+    this.parallelSweep = null;
     form.addEventListener("submit", (e) => {
       e.preventDefault();
       this.offset = 0;
-      this.search();
+      if (this.onAddress(this.address()) === null) this.search();
     });
+  }
+
+  /** Restore the search, sort, columns and grouping from an address's query. */
+  fromQuery(q) {
+    for (const name of QUERY_FIELDS) {
+      const el = this.form.elements.namedItem(name);
+      if (el) el.value = q.getAll(name).join(name === "where" || name === "metric" ? "; " : ", ");
+    }
+    const sort = q.get("sort");
+    if (sort) this.sort = { key: sort.replace(/^-/, ""), dir: sort.startsWith("-") ? "desc" : "asc" };
+    if (q.has("metrics")) this.metricCols = q.get("metrics").split(",").filter(Boolean);
+    if (q.has("params")) this.paramCols = q.get("params").split(",").filter(Boolean);
+    this.group = q.get("group") || "none";
+    this.parallelSweep = q.get("parallel") || null;
+    this.offset = Number(q.get("offset") || 0);
+  }
+
+  address() {
+    const q = new URLSearchParams();
+    const f = new FormData(this.form);
+    for (const name of QUERY_FIELDS) {
+      for (const v of String(f.get(name) || "").split(name === "where" || name === "metric" ? /;/ : /[,;]/).map((s) => s.trim()).filter(Boolean)) q.append(name, v);
+    }
+    if (this.sort.key !== "created_at" || this.sort.dir !== "desc") q.set("sort", `${this.sort.dir === "desc" ? "-" : ""}${this.sort.key}`);
+    if (this.metricCols.join(",") !== DEFAULT_METRICS.join(",")) q.set("metrics", this.metricCols.join(","));
+    if (this.paramCols.length) q.set("params", this.paramCols.join(","));
+    if (this.group !== "none") q.set("group", this.group);
+    if (this.parallelSweep) q.set("parallel", this.parallelSweep);
+    if (this.offset) q.set("offset", String(this.offset));
+    const s = q.toString();
+    return s ? `/runs?${s}` : "/runs";
   }
 
   query() {
     const f = new FormData(this.form);
-    const split = (name) => String(f.get(name) || "").split(/[,;]/).map((s) => s.trim()).filter(Boolean);
+    const split = (name, re = /[,;]/) => String(f.get(name) || "").split(re).map((s) => s.trim()).filter(Boolean);
     return {
       tag: split("tag"),
       protocol: f.get("protocol") || null,
       outcome: f.get("outcome") || null,
       name: f.get("name") || null,
-      where: split("where"),
-      metric: split("metric"),
+      where: split("where", /;/),
+      metric: split("metric", /;/),
       limit: PAGE,
       offset: this.offset,
     };
@@ -51,22 +134,23 @@ export class RunList {
       return;
     }
     for (const el of this.form.querySelectorAll(".field-error")) el.hidden = true;
-    status.textContent = page.total ? `${page.total} runs${page.total > PAGE ? `, showing ${page.offset + 1}–${page.offset + page.items.length}` : ""}` : "No run matches.";
-    this.table.replaceChildren(
-      h(
-        "thead",
-        {},
-        h("tr", {}, h("th", { scope: "col" }, h("span", { class: "sr-only" }, "compare")), ["name", "protocol", "outcome", "duration", "tags", "created", ""].map((c) => h("th", { scope: "col" }, c))),
-      ),
-      h("tbody", {}, page.items.map((r) => this._row(r))),
-    );
+    this.items = page.items;
+    this.total = page.total;
+    status.textContent = page.total ? `${page.total} runs${page.total > PAGE ? `, showing ${page.offset + 1}–${page.offset + page.items.length} (sorting sorts these)` : ""}` : "No run matches.";
+    this.render();
     $("#runs-prev").disabled = this.offset === 0;
     $("#runs-next").disabled = this.offset + PAGE >= page.total;
+    if (this.parallelSweep) this.showParallel(this.parallelSweep, { record: false });
+    else $("#parallel").replaceChildren();
   }
 
   page(delta) {
     this.offset = Math.max(0, this.offset + delta * PAGE);
-    this.search();
+    this._changed();
+  }
+
+  _changed() {
+    if (this.onAddress(this.address()) === null) this.render();
   }
 
   _error(err) {
@@ -80,24 +164,234 @@ export class RunList {
     } else $("#runs-status").textContent = err.message;
   }
 
-  _row(r) {
+  // ------------------------------------------------------------ columns
+  _metricKeys() {
+    return [...new Set(this.items.flatMap((r) => Object.keys(r.metrics || {})))].filter((k) => k !== "n_samples").sort();
+  }
+
+  _columns() {
+    const metric = this.metricCols.map((k) => {
+      const d = metricDisplay(k, 0);
+      return { key: `m:${k}`, label: `${d.label}${d.unit ? ` (${d.unit})` : ""}`, num: true, metric: k };
+    });
+    const param = this.paramCols.map((k) => {
+      const f = this.fieldLabel(k);
+      return { key: `p:${k}`, label: `${f.label}${f.unit ? ` (${f.unit})` : ""}`, num: true, param: k, scale: f.scale, title: k };
+    });
+    return [...BASE_COLUMNS, ...metric, ...param];
+  }
+
+  _tools() {
+    const metrics = this._metricKeys();
+    const params = varyingParams(this.items).filter((k) => typeof this.items.find((r) => r.params?.[k] !== undefined)?.params[k] !== "string" || k.endsWith("target"));
+    const box = (kind, key, label, on) =>
+      h("label", {}, h("input", { type: "checkbox", checked: on, "data-col": `${kind}:${key}`, onchange: (e) => this._toggleColumn(kind, key, e.target.checked) }), " ", label);
+    const group = h(
+      "select",
+      { id: "runs-group", onchange: (e) => ((this.group = e.target.value), this._changed()) },
+      [["none", "no grouping"], ["sweep", "sweep"], ["tag", "tag"]].map(([v, t]) => h("option", { value: v, selected: v === this.group }, t)),
+    );
+    return [
+      h("div", {}, h("label", { for: "runs-group" }, "Group by "), group),
+      h(
+        "details",
+        { id: "runs-columns" },
+        h("summary", {}, `Columns: ${this.metricCols.length} metrics, ${this.paramCols.length} parameters`),
+        h("p", { class: "hint" }, "Metrics"),
+        h("div", { class: "colpick" }, metrics.map((k) => box("m", k, `${metricDisplay(k, 0).label} (${metricDisplay(k, 0).unit || "–"})`, this.metricCols.includes(k)))),
+        h("p", { class: "hint" }, "Parameters (those that differ between these runs)"),
+        params.length ? h("div", { class: "colpick" }, params.map((k) => box("p", k, this.fieldLabel(k).label, this.paramCols.includes(k)))) : h("p", { class: "hint" }, "All these runs have the same parameters."),
+      ),
+    ];
+  }
+
+  _toggleColumn(kind, key, on) {
+    const list = kind === "m" ? this.metricCols : this.paramCols;
+    const i = list.indexOf(key);
+    if (on && i < 0) list.push(key);
+    if (!on && i >= 0) list.splice(i, 1);
+    const open = $("#runs-columns")?.open;
+    this._changed();
+    if (open && $("#runs-columns")) $("#runs-columns").open = true;
+  }
+
+  _sortBy(key) {
+    const same = this.sort.key === key;
+    this.sort = { key, dir: same && this.sort.dir === "asc" ? "desc" : same ? "asc" : key === "created_at" ? "desc" : "asc" };
+    this._changed();
+  }
+
+  render() {
+    const open = $("#runs-columns")?.open;
+    $("#runs-tools").replaceChildren(...this._tools());
+    if (open) $("#runs-columns").open = true;
+    const cols = this._columns();
+    const head = h(
+      "tr",
+      {},
+      h("th", { scope: "col" }, h("span", { class: "sr-only" }, "compare")),
+      cols.map((c) => {
+        const on = this.sort.key === c.key;
+        return h(
+          "th",
+          { scope: "col", "aria-sort": on ? (this.sort.dir === "asc" ? "ascending" : "descending") : null, title: c.title || null, "data-col": c.key },
+          h("button", { type: "button", class: "sort", onclick: () => this._sortBy(c.key), "aria-label": `${c.label}: sort` }, c.label),
+        );
+      }),
+      h("th", { scope: "col" }, h("span", { class: "sr-only" }, "actions")),
+    );
+    const sorted = sortRuns(this.items, this.sort.key, this.sort.dir);
+    const body = [];
+    for (const [name, runs] of this._groups(sorted)) {
+      if (name !== null) body.push(this._groupRow(name, runs, cols.length + 2));
+      for (const r of runs) body.push(this._row(r, cols));
+    }
+    this.table.replaceChildren(h("thead", {}, head), h("tbody", {}, body));
+  }
+
+  _groups(runs) {
+    if (this.group === "none") return [[null, runs]];
+    const groups = new Map();
+    for (const r of runs) {
+      const keys = this.group === "sweep" ? [r.sweep_id || ""] : r.tags.length ? r.tags : [""];
+      for (const k of keys) {
+        if (!groups.has(k)) groups.set(k, []);
+        groups.get(k).push(r);
+      }
+    }
+    return [...groups.entries()].sort(([a], [b]) => (a === "") - (b === "") || a.localeCompare(b));
+  }
+
+  _groupRow(name, runs, span) {
+    const sweep = this.group === "sweep" && name;
+    const swept = sweep ? varyingParams(runs).filter((k) => k !== "seed" || runs.length > 1) : [];
+    const title = this.group === "sweep" ? (name ? `Sweep ${name.slice(0, 14)}` : "Single runs") : name ? `Tag: ${name}` : "No tag";
+    return h(
+      "tr",
+      { class: "group-row", "data-group": name || "" },
+      h(
+        "th",
+        { colspan: span, scope: "colgroup" },
+        `${title} · ${runs.length} run${runs.length === 1 ? "" : "s"}`,
+        swept.length ? h("span", { class: "hint" }, ` · varies ${swept.map((k) => this.fieldLabel(k).label).join(", ")}`) : null,
+        sweep ? " " : null,
+        sweep ? h("button", { type: "button", class: "btn-small", "data-parallel": name, onclick: () => this.showParallel(name) }, "Parallel coordinates") : null,
+        sweep ? " " : null,
+        sweep ? h("button", { type: "button", class: "btn-small", onclick: () => this.onSweep(name) }, "Compare the sweep") : null,
+      ),
+    );
+  }
+
+  _row(r, cols) {
     const box = h("input", {
       type: "checkbox",
       checked: this.isSelected(r.run_id),
       "aria-label": `compare ${r.name} (${r.run_id.slice(4, 12)})`,
       onchange: (e) => this.onToggle(r.run_id, e.target.checked),
     });
+    const cell = (c) => {
+      if (c.key === "name") return h("td", {}, h("a", { href: `/runs/${r.run_id}`, class: "link", onclick: (e) => this._open(e, r.run_id) }, r.name), h("div", { class: "hint mono" }, r.run_id.slice(0, 12)));
+      if (c.key === "outcome") return h("td", {}, h("span", { class: `badge badge-${r.outcome}` }, r.outcome));
+      if (c.key === "duration_s") return h("td", { class: "num" }, fmt(r.duration_s));
+      if (c.key === "tags") return h("td", {}, r.tags.map((t) => h("span", { class: "tag" }, t)));
+      if (c.key === "created_at") return h("td", { title: new Date(r.created_at * 1000).toLocaleString() }, timeAgo(r.created_at));
+      if (c.metric) {
+        const v = r.metrics?.[c.metric];
+        return h("td", { class: "num", "data-col": c.key }, v === undefined ? "–" : fmt(metricDisplay(c.metric, v).value));
+      }
+      if (c.param) {
+        const v = r.params?.[c.param];
+        return h("td", { class: "num", "data-col": c.key }, v === undefined ? "–" : typeof v === "number" ? fmt(v * (c.scale || 1)) : String(v));
+      }
+      return h("td", {}, String(r[c.key] ?? ""));
+    };
     return h(
       "tr",
       { "data-run": r.run_id },
       h("td", {}, box),
-      h("td", {}, h("button", { type: "button", class: "link", onclick: () => this.onOpen(r.run_id) }, r.name), h("div", { class: "hint mono" }, r.run_id.slice(0, 12))),
-      h("td", {}, r.protocol),
-      h("td", {}, h("span", { class: `badge badge-${r.outcome}` }, r.outcome)),
-      h("td", {}, `${fmt(r.duration_s)} s`),
-      h("td", {}, r.tags.map((t) => h("span", { class: "tag" }, t))),
-      h("td", { title: new Date(r.created_at * 1000).toLocaleString() }, timeAgo(r.created_at)),
+      cols.map(cell),
       h("td", {}, h("button", { type: "button", class: "btn-small", onclick: () => this.onOpen(r.run_id) }, "Open")),
     );
   }
+
+  _open(e, id) {
+    if (e.ctrlKey || e.metaKey || e.shiftKey) return;
+    e.preventDefault();
+    this.onOpen(id);
+  }
+
+  // --------------------------------------------------- parallel coordinates
+  /** A sweep as parallel coordinates: one axis per swept parameter and chosen metric, one line per run. */
+  async showParallel(sweepId, { record = true } = {}) {
+    const box = $("#parallel");
+    this.parallelSweep = sweepId;
+    if (record) this.onAddress(this.address());
+    let runs;
+    try {
+      runs = (await get("/api/runs", { sweep_id: sweepId, limit: 1000 })).items;
+    } catch (err) {
+      box.replaceChildren(h("p", { class: "error" }, err.message));
+      return;
+    }
+    const params = varyingParams(runs).filter((k) => runs.every((r) => typeof (r.params?.[k] ?? 0) === "number"));
+    const metrics = this.metricCols.length ? this.metricCols : DEFAULT_METRICS;
+    const axes = [
+      ...params.map((k) => {
+        const f = this.fieldLabel(k);
+        return { label: `${f.label}${f.unit ? ` (${f.unit})` : ""}`, get: (r) => (typeof r.params?.[k] === "number" ? r.params[k] * (f.scale || 1) : undefined) };
+      }),
+      ...metrics.map((k) => {
+        const d = metricDisplay(k, 0);
+        return { label: `${d.label}${d.unit ? ` (${d.unit})` : ""}`, get: (r) => (r.metrics?.[k] === undefined ? undefined : metricDisplay(k, r.metrics[k]).value) };
+      }),
+    ];
+    const close = h("button", { type: "button", class: "btn-small btn-quiet", onclick: () => ((this.parallelSweep = null), box.replaceChildren(), this.onAddress(this.address())) }, "Close");
+    box.replaceChildren(
+      h(
+        "section",
+        { class: "card parallel", id: "parallel-card", "aria-labelledby": "parallel-title" },
+        h("div", { class: "table-head" }, h("h3", { id: "parallel-title" }, `Sweep ${sweepId.slice(0, 14)}: parallel coordinates (${runs.length} runs)`), close),
+        axes.length < 2 ? h("p", { class: "hint" }, "Choose at least one metric column: a sweep needs a swept parameter and a metric to draw.") : parallelSvg(runs, axes),
+        h("p", { class: "hint" }, "One line per run, coloured by outcome (green completed, red fell, orange unstable). The metrics are the table's metric columns: choose them under Columns."),
+      ),
+    );
+  }
+}
+
+/** An SVG parallel-coordinates plot: {label, get(run)} axes, one polyline per run. */
+export function parallelSvg(runs, axes) {
+  const W = 900, H = 320, top = 40, bottom = 30, left = 60, right = 60;
+  const el = (tag, attrs = {}, text) => {
+    const n = document.createElementNS(SVG, tag);
+    for (const [k, v] of Object.entries(attrs)) n.setAttribute(k, String(v));
+    if (text !== undefined) n.textContent = text;
+    return n;
+  };
+  const svg = el("svg", { viewBox: `0 0 ${W} ${H}`, role: "img", "aria-label": `Parallel coordinates of ${runs.length} runs over ${axes.map((a) => a.label).join(", ")}` });
+  const xs = axes.map((_, i) => left + ((W - left - right) * i) / Math.max(1, axes.length - 1));
+  const ranges = axes.map((a) => {
+    const vals = runs.map(a.get).filter((v) => Number.isFinite(v));
+    const lo = Math.min(...vals), hi = Math.max(...vals);
+    return vals.length ? [lo, hi === lo ? lo + 1 : hi] : [0, 1];
+  });
+  const y = (i, v) => top + (H - top - bottom) * (1 - (v - ranges[i][0]) / (ranges[i][1] - ranges[i][0]));
+  for (const r of runs) {
+    const pts = axes
+      .map((a, i) => {
+        const v = a.get(r);
+        return Number.isFinite(v) ? `${xs[i]},${y(i, v)}` : null;
+      })
+      .filter(Boolean);
+    const line = el("polyline", { points: pts.join(" "), fill: "none", stroke: OUTCOME_COLORS[r.outcome] || "#1f77b4", "stroke-width": 1.6, "stroke-opacity": 0.8, "data-run": r.run_id });
+    line.append(el("title", {}, `${r.name} (${r.outcome})`));
+    svg.append(line);
+  }
+  axes.forEach((a, i) => {
+    svg.append(el("line", { x1: xs[i], x2: xs[i], y1: top, y2: H - bottom, stroke: "#1f2933", "stroke-width": 1 }));
+    svg.append(el("text", { x: xs[i], y: top - 22, "text-anchor": i === 0 ? "start" : i === axes.length - 1 ? "end" : "middle", class: "axis-label" }, a.label));
+    svg.append(el("text", { x: xs[i] + 4, y: top - 4, class: "tick" }, fmt(ranges[i][1])));
+    svg.append(el("text", { x: xs[i] + 4, y: H - bottom + 14, class: "tick" }, fmt(ranges[i][0])));
+  });
+  svg.classList.add("parallel-svg");
+  return svg;
 }

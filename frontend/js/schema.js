@@ -46,6 +46,21 @@ export class SpecSchema {
   }
 
   /**
+   * The explanation of the field at `loc` (its schema `description`, from the
+   * spec's field descriptions), or "" if it has none.
+   */
+  describe(loc) {
+    let node = this.root;
+    let text = "";
+    for (const part of loc.split(".")) {
+      node = this._child(this._unwrap(node), part);
+      if (node === undefined) return "";
+      text = node.description || "";
+    }
+    return text || "";
+  }
+
+  /**
    * The bounds of a numeric field in spec units: {min, max, minExclusive,
    * maxExclusive}, each absent where the schema has none. Undefined if the
    * spec has no such field.

@@ -108,7 +108,9 @@ def test_bad_input_is_refused_next_to_the_field(session: dict[str, Any], artifac
     page.click("#launch")
     error = page.locator('.field[data-field="controller.modules.ankle.kp_mgh"] .field-error')
     error.wait_for(state="visible")
-    assert "less than or equal to 20" in error.inner_text()
+    # The form's own message (label, range in the units shown) stays: it is not
+    # replaced by the server's terser one.
+    assert "5000 is outside the allowed range, 0 to 2000 % of m·g·h" in error.inner_text()
     assert page.locator(KP).get_attribute("aria-invalid") == "true"
     assert page.locator("#launch-errors").is_visible()
     _shot(page, artifacts, "02-bad-input-refused.png")
@@ -214,8 +216,9 @@ def test_compare_two_runs_and_export_csv(
     download.value.save_as(str(target))
     rows = list(csv.reader(io.StringIO(target.read_text())))
     header = rows[0]
-    assert header[0] == "time_s" and len(header) == 3
-    assert sum(1 for h in header if h.endswith(":com_angle")) == 2
+    # Display units, with the unit in the header.
+    assert header[0] == "time (s)" and len(header) == 3
+    assert sum(1 for h in header if h.endswith(":com_angle (deg)")) == 2
     assert len(rows) > 100
 
 

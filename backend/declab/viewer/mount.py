@@ -9,7 +9,14 @@
   for; the allowed ranges it reads from ``/openapi.json``, the spec's schema);
 * ``GET /ui/reference-frf``: the shipped human reference FRF (gain, phase per
   segment and frequency), for the Bode plot's reference band;
+* ``index.html`` for the dashboard's own addresses (``/runs``, ``/runs/<id>``,
+  ``/compare?runs=a,b``, ``/lessons``, ``/lessons/<id>``), so a shared or
+  reloaded link opens the same view (the page reads its address);
 * the static files of ``frontend/`` at ``/`` (``index.html`` for ``/``).
+
+It also adds the explanation of every spec field (:mod:`declab.field_docs`) to
+``/openapi.json`` as the fields' ``description``: the form shows them on hover
+and focus, ``/docs`` shows the same words.
 
 The three ``/ui`` reads are data for the dashboard's controls and plots; they
 call the library's own functions, so nothing is copied into the frontend.
@@ -22,15 +29,19 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from fastapi import FastAPI, HTTPException, Query
+from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 from pydantic import ValidationError
 
 from declab.viewer.defaults import body_layout
 
-__all__ = ["FRONTEND_DIR", "mount_frontend"]
+__all__ = ["FRONTEND_DIR", "VIEW_PATHS", "mount_frontend"]
 
 #: ``frontend/`` of a source checkout (``backend/declab/viewer/mount.py`` -> repo root).
 FRONTEND_DIR = Path(__file__).resolve().parents[3] / "frontend"
+
+#: The dashboard's views with an address of their own (answered with ``index.html``).
+VIEW_PATHS = ("/runs", "/runs/{rest:path}", "/compare", "/lessons", "/lessons/{rest:path}")
 
 
 def mount_frontend(
@@ -83,7 +94,31 @@ def mount_frontend(
             }
         return {"name": FREIBURG_REFERENCE_NAME, "segments": segments}
 
+    index = root / "index.html"
+
+    def view(rest: str = "") -> FileResponse:
+        # The page itself; the script reads the address and opens that view.
+        return FileResponse(index, media_type="text/html", headers={"Cache-Control": "no-cache"})
+
+    for path in VIEW_PATHS:
+        app.add_api_route(path, view, methods=["GET"], include_in_schema=False)
+
+    _describe_spec_fields(app)
     app.mount("/", StaticFiles(directory=root, html=True), name="frontend")
+
+
+def _describe_spec_fields(app: FastAPI) -> None:
+    """Let ``app.openapi()`` add :data:`declab.field_docs.FIELD_DOCS` to the spec's fields."""
+    from declab.field_docs import apply_to_openapi
+
+    build = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            app.openapi_schema = apply_to_openapi(build())
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
 
 
 def _finite_list(values: Any) -> list[float | None]:
