@@ -118,3 +118,40 @@ def test_admin_command_creates_a_stored_hashed_key(tmp_path: Path) -> None:
     assert admin("revoke-key", key_id).returncode == 0
     assert keys.verify(token) is None
     assert admin("create-key", "bad user!").returncode == 2
+
+
+def test_failed_authentication_is_rate_limited(tmp_path: Path) -> None:
+    settings = Settings(
+        data_root=tmp_path / "data",
+        presets_dir=tmp_path,
+        workers=0,
+        auth="on",
+        max_failed_auth_per_minute=3,
+    )
+    with TestClient(create_app(settings)) as client:
+        good = client.app.state.lab.keys.create("carol")  # type: ignore[attr-defined]
+        wrong = bearer("dl_" + "0" * 16 + "_" + "x" * 43)
+        statuses = [client.get("/api/jobs", headers=wrong).status_code for _ in range(5)]
+        assert statuses == [401, 401, 401, 429, 429]
+        limited = client.get("/api/jobs", headers=bearer(good))
+        assert limited.status_code == 429 and int(limited.headers["Retry-After"]) >= 1
+        assert client.get("/api/health").status_code == 200  # health needs no key
+
+
+def test_api_keys_are_never_accepted_in_urls(
+    lab_client: TestClient, tokens: dict[str, str]
+) -> None:
+    for params in ({"api_key": tokens["alice"]}, {"tag": tokens["alice"]}, {"token": "x"}):
+        r = lab_client.get("/api/runs", params=params, headers=bearer(tokens["alice"]))
+        assert r.status_code == 400 and "not accepted in URLs" in r.json()["detail"], params
+    assert lab_client.get("/api/runs", headers=bearer(tokens["alice"])).status_code == 200
+
+
+def test_admin_options_go_before_or_after_the_command(tmp_path: Path) -> None:
+    from declab.server.admin import main as admin
+
+    data = str(tmp_path / "d")
+    assert admin(["create-key", "dave", "--data", data]) == 0
+    assert admin(["--data", data, "create-key", "erin"]) == 0
+    users = [k.user for k in ApiKeys(Database(Path(data) / "declab.sqlite")).list_keys()]
+    assert users == ["dave", "erin"]

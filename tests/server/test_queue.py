@@ -89,3 +89,31 @@ def test_counts(queue: JobQueue) -> None:
     queue.submit([short_spec(), short_spec()], owner="a")
     queue.claim()
     assert queue.counts() == {"queued": 1, "running": 1, "done": 0, "failed": 0, "cancelled": 0}
+
+
+def test_restarts_and_bystanders_do_not_use_up_attempts(queue: JobQueue) -> None:
+    """max_attempts is 2 here: three restarts and a pool broken by another job
+    leave the job queued; only its own crashes count."""
+    (job_id,) = queue.submit([short_spec()], owner="a")
+    for _ in range(3):
+        assert queue.claim() is not None
+        assert queue.recover() == 1
+    job = queue.claim()
+    assert job is not None and job.attempt == 4
+    assert queue.requeue(job_id, job.attempt)  # another job's worker broke the pool
+    job = queue.claim()
+    assert job is not None
+    assert queue.release(job_id, job.attempt, "worker died") == "queued"  # its own crash: 1
+    job = queue.claim()
+    assert job is not None
+    assert queue.release(job_id, job.attempt, "worker died") == "failed"  # 2 of 2
+
+
+def test_a_requeue_waits_before_the_job_is_claimed_again(queue: JobQueue) -> None:
+    (job_id,) = queue.submit([short_spec()], owner="a")
+    job = queue.claim()
+    assert job is not None
+    assert queue.requeue(job_id, job.attempt, delay_s=60.0, error="the disk is full")
+    assert queue.claim() is None  # not before a minute
+    waiting = queue.get(job_id)
+    assert waiting is not None and waiting.state == "queued" and waiting.error == "the disk is full"

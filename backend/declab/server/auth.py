@@ -13,12 +13,23 @@ import hashlib
 import hmac
 import re
 import secrets
+import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 
 from declab.store.sqlite import Database
 
-__all__ = ["KEY_SCHEMA", "USER_PATTERN", "ApiKey", "ApiKeys", "Principal", "validate_user"]
+__all__ = [
+    "KEY_SCHEMA",
+    "USER_PATTERN",
+    "ApiKey",
+    "ApiKeys",
+    "FailedAuthLimiter",
+    "Principal",
+    "looks_like_key",
+    "validate_user",
+]
 
 USER_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.@-]{0,63}$"
 _USER = re.compile(USER_PATTERN)
@@ -120,3 +131,50 @@ class ApiKeys:
                 "SELECT key_id, user, created_at, revoked_at FROM api_keys ORDER BY created_at"
             ).fetchall()
         return [ApiKey(r["key_id"], r["user"], r["created_at"], r["revoked_at"]) for r in rows]
+
+
+_KEY_IN_TEXT = re.compile(r"dl_[0-9a-f]{16}_")
+
+
+def looks_like_key(text: str) -> bool:
+    """Whether ``text`` holds something shaped like an API key."""
+    return bool(_KEY_IN_TEXT.search(text))
+
+
+class FailedAuthLimiter:
+    """At most ``limit`` failed authentications per client address per ``window_s``.
+
+    A guessing client gets 429 for the rest of the window (checked before the
+    key is looked at, so guessing costs the server nothing). Thread-safe; the
+    memory is bounded by ``max_clients`` (the oldest addresses are forgotten).
+    """
+
+    def __init__(self, limit: int, window_s: float = 60.0, max_clients: int = 10_000) -> None:
+        self.limit = limit
+        self.window_s = window_s
+        self.max_clients = max_clients
+        self._failures: dict[str, deque[float]] = {}
+        self._lock = threading.Lock()
+
+    def _recent(self, client: str, now: float) -> deque[float]:
+        times = self._failures.setdefault(client, deque())
+        while times and now - times[0] > self.window_s:
+            times.popleft()
+        return times
+
+    def retry_after(self, client: str) -> float | None:
+        """Seconds until ``client`` may try again, or ``None`` if it may now."""
+        now = time.monotonic()
+        with self._lock:
+            times = self._recent(client, now)
+            if len(times) < self.limit:
+                return None
+            return max(1.0, self.window_s - (now - times[0]))
+
+    def failed(self, client: str) -> None:
+        """Record one failed authentication of ``client``."""
+        now = time.monotonic()
+        with self._lock:
+            if client not in self._failures and len(self._failures) >= self.max_clients:
+                self._failures.pop(next(iter(self._failures)))
+            self._recent(client, now).append(now)

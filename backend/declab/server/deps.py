@@ -9,7 +9,7 @@ from fastapi import Depends, HTTPException, Request, status
 from fastapi.exceptions import RequestValidationError
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
-from declab.server.auth import Principal
+from declab.server.auth import Principal, looks_like_key
 from declab.server.lab import Lab
 
 __all__ = [
@@ -40,12 +40,34 @@ LabDep = Annotated[Lab, Depends(get_lab)]
 
 
 def get_principal(
+    request: Request,
     lab: LabDep,
     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)],
 ) -> Principal:
-    """Who is calling. With auth off, everyone is the local (admin) user."""
+    """Who is calling. With auth off, everyone is the local (admin) user.
+
+    An API key in the URL is refused (400) whether auth is on or not: URLs end
+    up in access logs, browser histories and proxies. Failed authentications
+    are limited per client address (429 with ``Retry-After``).
+    """
+    for name, value in request.query_params.multi_items():
+        if looks_like_key(value) or name.lower() in _KEY_PARAMS:
+            raise HTTPException(
+                status.HTTP_400_BAD_REQUEST,
+                f"query parameter {name!r}: API keys are not accepted in URLs (they land in "
+                "access logs); send the header Authorization: Bearer <key>",
+            )
     if not lab.settings.auth_enabled:
         return Principal(LOCAL_USER, admin=True)
+    client = request.client.host if request.client else "unknown"
+    limiter = lab.auth_limiter
+    wait = limiter.retry_after(client)
+    if wait is not None:
+        raise HTTPException(
+            status.HTTP_429_TOO_MANY_REQUESTS,
+            f"too many failed authentications from {client}; retry in {wait:.0f} s",
+            headers={"Retry-After": str(int(wait))},
+        )
     if credentials is None:
         raise HTTPException(
             status.HTTP_401_UNAUTHORIZED,
@@ -54,12 +76,17 @@ def get_principal(
         )
     user = lab.keys.verify(credentials.credentials)
     if user is None:
+        limiter.failed(client)
         raise HTTPException(
             status.HTTP_401_UNAUTHORIZED,
             "invalid or revoked API key",
             headers={"WWW-Authenticate": "Bearer"},
         )
     return Principal(user)
+
+
+#: Query parameter names that only a key would use.
+_KEY_PARAMS = frozenset({"api_key", "apikey", "token", "access_token", "authorization"})
 
 
 CurrentUser = Annotated[Principal, Depends(get_principal)]

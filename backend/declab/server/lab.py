@@ -9,9 +9,9 @@ starts.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-from declab.server.auth import ApiKeys
+from declab.server.auth import ApiKeys, FailedAuthLimiter
 from declab.server.dispatcher import Dispatcher, ExecutorBackend, dask_backend, local_backend
 from declab.server.jobs import JobQueue
 from declab.server.presets import PresetLibrary
@@ -47,6 +47,7 @@ class Lab:
     keys: ApiKeys
     presets: PresetLibrary
     dispatcher: Dispatcher | None = None
+    auth_limiter: FailedAuthLimiter = field(default_factory=lambda: FailedAuthLimiter(10))
 
     @classmethod
     def open(
@@ -78,6 +79,7 @@ class Lab:
             store=store,
             keys=keys,
             presets=PresetLibrary(settings.presets_dir),
+            auth_limiter=FailedAuthLimiter(settings.max_failed_auth_per_minute),
         )
         if run_jobs:
             chosen = backend if backend is not None else backend_for(settings)

@@ -136,6 +136,13 @@ class Settings(BaseSettings):
     auth: Literal["auto", "on", "off"] = Field(
         default="auto", description="auto: on unless the server is bound to a loopback address"
     )
+    max_failed_auth_per_minute: int = Field(
+        default=10,
+        ge=1,
+        le=100_000,
+        description="failed authentications one client address may make per minute "
+        "before it gets 429",
+    )
     max_attempts: int = Field(
         default=3,
         ge=1,
