@@ -10,7 +10,14 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from declab.server.settings import Settings
+try:
+    from declab.server.settings import Settings
+except ModuleNotFoundError as _missing:  # installed without the server extra
+    raise ModuleNotFoundError(
+        f"the DEC Lab server needs the 'server' extra ({_missing.name} is not installed): "
+        "pip install 'declab[server]'",
+        name=_missing.name,
+    ) from None
 
 if TYPE_CHECKING:
     from fastapi import FastAPI
