@@ -201,8 +201,12 @@ def test_compare_two_runs_and_export_csv(
     assert page.locator("#compare-count").inner_text() == "2"
     page.click("#compare-selected")
     page.wait_for_selector("#compare-plots .plot canvas")
+    # The differing parameter by its form label (the dotted path as its title),
+    # the runs labelled by their values.
     diff = page.locator("#params-body table").inner_text()
-    assert "controller.modules.hip.gravity.gain" in diff
+    assert "hip gravity Gain" in diff and "0.6" in diff
+    path = 'th[title="controller.modules.hip.gravity.gain"]'
+    assert page.locator(f"#params-body {path}").count() == 1
     assert page.locator("#compare-plots .u-legend .u-series").count() == 3  # time + 2 runs
     page.locator("#sweep-plot canvas").wait_for()
 
