@@ -45,6 +45,7 @@ from numpy.typing import NDArray
 
 from declab.body.anthropometry import Chain
 from declab.body.model import BodyModel, SupportDrive, build_model
+from declab.body.segments import SEGMENTS, segment_angle, segment_links
 from declab.dec.chain import DecChain
 from declab.dec.layout import (
     NR,
@@ -473,6 +474,13 @@ def _table(
         push_height,
         push_link,
     )
+    for segment, column in zip(SEGMENTS, _segment_columns(), strict=True):
+        links = segment_links(chain, segment)
+        if len(links) > 1 or column != f"{chain.links[links[0]].name}_angle_space":
+            col[column][:] = segment_angle(
+                [col[f"{chain.links[i].name}_angle_space"] for i in links],
+                [chain.links[i].length for i in links],
+            )
     for j, joint in enumerate(joints):
         if joint in profile.set_points:
             col[f"{joint}_set_point"][:] = set_point[:, j]
@@ -528,6 +536,7 @@ def _column_names(chain: Chain, profile: StimulusProfile, pushes: bool) -> list[
         "support_translation_command",
     ]
     names += [f"{link.name}_angle_space" for link in chain.links]
+    names += [c for c in _segment_columns() if c not in names]
     for joint in chain.joint_names:
         names += [f"{joint}_angle", f"{joint}_velocity", f"{joint}_torque"]
         names += [f"{joint}_torque_{part}" for part in TORQUE_PARTS]
@@ -539,6 +548,11 @@ def _column_names(chain: Chain, profile: StimulusProfile, pushes: bool) -> list[
     if pushes:
         names.append("push_force")
     return names
+
+
+def _segment_columns() -> list[str]:
+    """The posture-lab segment columns (:mod:`declab.body.segments`)."""
+    return [f"{segment}_angle_space" for segment in SEGMENTS]
 
 
 def _describe_chain(chain: Chain) -> dict[str, Any]:
