@@ -100,7 +100,7 @@ def test_fit_in_a_process_pool_stops_at_its_budget(tmp_path: Path) -> None:
     [
         ("ankle.kp", "field"),
         ("ankle.tilt.speed", "field"),
-        ("ankle.vision.gain", "estimate"),
+        ("ankle.smell.gain", "estimate"),
         ("kp_mgh", "kp_mgh"),
         ("ankle.kp_mgh=2:1", "bounds"),
         ("ankle.kp_mgh=-1:2", "lower"),

@@ -109,7 +109,7 @@ def _module_changes(spec: ModuleSpec) -> dict[str, Any]:
             out[dst] = value
     if spec.servo_delay_ms is not None:
         out["servo_delay"] = ms(spec.servo_delay_ms)
-    for name in ESTIMATES:
+    for name in (*ESTIMATES, "vision"):
         changes = _estimate_changes(name, getattr(spec, name))
         if changes:
             out[name] = changes
@@ -117,9 +117,14 @@ def _module_changes(spec: ModuleSpec) -> dict[str, Any]:
 
 
 def build_controller(
-    spec: ControllerSpec, chain: Chain, dt: float, fast: bool | None = None
+    spec: ControllerSpec,
+    chain: Chain,
+    dt: float,
+    fast: bool | None = None,
+    vision: bool = False,
 ) -> DecChain:
-    """The DEC controller: library defaults per joint, with the spec's overrides."""
+    """The DEC controller: library defaults per joint, with the spec's overrides;
+    ``vision``: eyes open (the experiment's ``vision = "open"``)."""
     unknown = [j for j in spec.modules if j not in chain.joint_names]
     if unknown:
         raise ParameterError(
@@ -130,9 +135,12 @@ def build_controller(
     modules = {}
     for j, joint in enumerate(chain.joint_names):
         changes = _module_changes(spec.modules[joint]) if joint in spec.modules else {}
-        modules[joint] = default_module_params(joint, j).with_updates(**changes)
+        base = default_module_params(joint, j, chain.name, spec.parameter_set)
+        modules[joint] = base.with_updates(**changes)
     control_dt = spec.control_dt_s or dt
-    return DecChain(chain, modules, dt=control_dt, fast=fast)
+    return DecChain(
+        chain, modules, dt=control_dt, fast=fast, vision=vision, parameter_set=spec.parameter_set
+    )
 
 
 def _one_stimulus(s: StimulusSpec, chain: Chain, where: str) -> Stimulus:
@@ -224,7 +232,9 @@ def run_experiment(
         The trial; its metadata carries the spec, name and tags.
     """
     chain = build_body(spec.body)
-    controller = build_controller(spec.controller, chain, spec.dt_s, fast)
+    controller = build_controller(
+        spec.controller, chain, spec.dt_s, fast, vision=spec.vision == "open"
+    )
     stimulus = build_stimulus(list(spec.stimuli), chain)
     model = model_for(chain, spec.dt_s)
     return simulate(

@@ -11,8 +11,10 @@ and compares them with the reference.
 **Parameters** are named ``<joint>.<field>`` or ``<joint>.<estimate>.<field>``
 in the spec's edge units, e.g. ``ankle.kp_mgh``, ``hip.kd_mgh``,
 ``ankle.servo_delay_ms``, ``ankle.tilt.gain``, ``ankle.tilt.threshold``
-(deg/s), ``hip.gravity.delay_ms``; the joint ``*`` ties the field of every
-joint to one value. Each has bounds (:data:`DEFAULT_BOUNDS`, or the user's,
+(deg/s), ``hip.gravity.delay_ms``, ``hip.vision.gain`` (the visual weight);
+the joint ``*`` ties the field of every joint to one value, the estimate ``*``
+the field of all four estimates (``ankle.*.delay_ms``: the lumped delay of
+the module's DEC loop). Each has bounds (:data:`DEFAULT_BOUNDS`, or the user's,
 within the spec's allowed range). The optimiser works on normalised
 parameters ``x = (value - lower) / (upper - lower)`` in [0, 1].
 
@@ -61,7 +63,7 @@ from declab.analysis.report import prts_frfs
 from declab.dec.params import ESTIMATES, default_module_params
 from declab.errors import ParameterError, check_range
 from declab.experiment import build_body, run_experiment
-from declab.spec import EstimateSpec, ExperimentSpec, ModuleSpec
+from declab.spec import BodySpec, EstimateSpec, ExperimentSpec, ModuleSpec
 from declab.trial import Trial
 from declab.units import to_deg
 
@@ -99,6 +101,8 @@ DEFAULT_BOUNDS: dict[str, tuple[float, float]] = {
 
 _MODULE_FIELDS = ("kp_mgh", "kd_mgh", "ki_mgh", "passive_k_mgh", "passive_d_mgh", "servo_delay_ms")
 _ESTIMATE_FIELDS = ("gain", "threshold", "lowpass_ms", "delay_ms")
+#: The estimate-like parameter blocks of a module: the four estimates and vision.
+_CHANNELS = (*ESTIMATES, "vision")
 
 #: Residual per component (relative error) of an evaluation whose body fell.
 FALL_PENALTY = 2.0
@@ -181,8 +185,10 @@ def parse_parameter(text: str, bounds: tuple[float, float] | None = None) -> Fit
     if len(parts) == 2 and parts[1] not in _MODULE_FIELDS:
         raise ParameterError(f"{where}.field", parts[1], "one of " + ", ".join(_MODULE_FIELDS))
     if len(parts) == 3:
-        if parts[1] not in ESTIMATES:
-            raise ParameterError(f"{where}.estimate", parts[1], "one of " + ", ".join(ESTIMATES))
+        if parts[1] not in (*_CHANNELS, "*"):
+            raise ParameterError(
+                f"{where}.estimate", parts[1], "one of " + ", ".join((*_CHANNELS, "*"))
+            )
         if parts[2] not in _ESTIMATE_FIELDS:
             raise ParameterError(
                 f"{where}.field", parts[2], "one of " + ", ".join(_ESTIMATE_FIELDS)
@@ -661,10 +667,13 @@ def _current(raw: Mapping[str, Any], joints: Sequence[str], p: FitParameter) -> 
     """The value a spec gives the parameter (else the library default), edge units."""
     joint = joints[0] if p.joint == "*" else p.joint
     module = (raw.get("controller", {}).get("modules") or {}).get(joint) or {}
-    node = (module.get(p.estimate) or {}) if p.estimate else module
+    estimate = "tilt" if p.estimate == "*" else p.estimate
+    node = (module.get(estimate) or {}) if estimate else module
     if node.get(p.field) is not None:
         return float(node[p.field])
-    d = default_module_params(joint, list(joints).index(joint))
+    body = build_body(BodySpec.model_validate(raw["body"])).name if "body" in raw else None
+    parameter_set = str(raw.get("controller", {}).get("parameter_set", "human"))
+    d = default_module_params(joint, list(joints).index(joint), body, parameter_set)
     if p.estimate is None:
         si = {
             "kp_mgh": d.kp,
@@ -674,7 +683,7 @@ def _current(raw: Mapping[str, Any], joints: Sequence[str], p: FitParameter) -> 
             "passive_d_mgh": d.passive_d,
         }
         return d.servo_delay * 1e3 if p.field == "servo_delay_ms" else float(si[p.field])
-    e = d.estimate(p.estimate)
+    e = getattr(d, str(estimate))
     if p.field == "gain":
         return e.gain
     if p.field == "threshold":
@@ -695,9 +704,10 @@ def _apply(
             modules[joint] = module
             if p.estimate is None:
                 module[p.field] = value
-            else:
-                est = module.get(p.estimate) or {}
-                module[p.estimate] = est
+                continue
+            for name in ESTIMATES if p.estimate == "*" else [p.estimate]:
+                est = module.get(name) or {}
+                module[name] = est
                 est[p.field] = value
     return out
 

@@ -121,11 +121,25 @@ class ModuleSpec(_Spec):
     gravity: EstimateSpec | None = None
     acceleration: EstimateSpec | None = None
     contact: EstimateSpec | None = None
+    vision: EstimateSpec | None = Field(
+        None,
+        description=(
+            "visual space reference, used with vision = 'open': gain = its weight against "
+            "the vestibular tilt estimate (0-1), threshold in deg (a position dead zone)"
+        ),
+    )
 
 
 class ControllerSpec(_Spec):
     """Per-joint overrides of the DEC defaults, keyed by joint name."""
 
+    parameter_set: Literal["human", "paper"] = Field(
+        "human",
+        description=(
+            "the defaults the overrides apply to: 'human' (fitted to human FRFs) or 'paper' "
+            "(the DEC paper's values)"
+        ),
+    )
     modules: dict[JointName, ModuleSpec] = Field(default_factory=dict)
     control_dt_s: float | None = Field(
         None, ge=1e-4, le=0.02, description="control period; default: the physics step"
@@ -256,6 +270,10 @@ class ExperimentSpec(_Spec):
     duration_s: float = Field(gt=0, le=3_600)
     dt_s: float = Field(0.001, ge=1e-4, le=0.01)
     seed: int = Field(0, ge=0, le=2**32 - 1)
+    vision: Literal["closed", "open"] = Field(
+        "closed",
+        description="eyes closed or open: open adds the visual space reference to every module",
+    )
     fall_angle_deg: float = Field(45.0, gt=0, le=90)
     figure: Literal["traces", "paper_fig3", "paper_fig4"] = Field(
         "traces", description="the figure `declab run` draws beside the trial"

@@ -47,6 +47,8 @@ from declab.units import to_deg
 __all__ = [
     "LAB_BANDS_HZ",
     "LAB_FREQUENCIES_HZ",
+    "LAB_TRANSLATION_BANDS_HZ",
+    "LAB_TRANSLATION_FREQUENCIES_HZ",
     "FrequencyResponse",
     "bin_frf",
     "common_window",
@@ -73,6 +75,19 @@ LAB_BANDS_HZ: tuple[tuple[float, float], ...] = (
     (0.0, 0.1), (0.1, 0.2), (0.2, 0.4), (0.3, 0.5), (0.4, 0.7), (0.5, 0.9),
     (0.7, 1.1), (0.9, 1.3), (1.1, 1.6), (1.5, 2.0), (1.9, 2.5),
 )  # fmt: skip
+
+
+#: The 11 frequencies, Hz, of the 10 s (80 states x 0.125 s) support-translation
+#: PRTS of the Freiburg lab: its lines are the odd multiples of 0.1 Hz, twice
+#: the tilt PRTS's, so the centres and bands are the tilt's doubled (0.1-4.4 Hz,
+#: again 1, 1, 2, 2, 3, 4, 4, 4, 5, 5, 6 lines a band).
+LAB_TRANSLATION_FREQUENCIES_HZ: tuple[float, ...] = tuple(
+    round(2.0 * f, 2) for f in LAB_FREQUENCIES_HZ
+)
+#: Band ``[low, high)`` in Hz for each of :data:`LAB_TRANSLATION_FREQUENCIES_HZ`.
+LAB_TRANSLATION_BANDS_HZ: tuple[tuple[float, float], ...] = tuple(
+    (2.0 * lo, 2.0 * hi) for lo, hi in LAB_BANDS_HZ
+)
 
 
 @dataclass
@@ -273,8 +288,11 @@ def bin_frf(
     """Average an FRF into frequency bands, e.g. the 11 posture-lab frequencies.
 
     In each band the cross and auto spectra of the lines falling into it are
-    averaged, then ``H = sum(Sxy) / sum(Sxx)`` and the coherence and bounds are
-    recomputed with ``n_averages`` summed over the lines. The returned
+    averaged, then ``H = sum(Sxy) / sum(Sxx)``. The band's coherence is the
+    mean of its lines' own coherences weighted by their input power (the
+    coherence of the averaged spectra would also count the FRF's change
+    from line to line across the band as noise), and the bounds use it with
+    ``n_averages`` summed over the lines. The returned
     frequencies are the mean frequency of the lines in each band (for the 20 s
     PRTS and the lab bands: exactly the nominal centres). Bands without lines
     are left out.
@@ -322,7 +340,19 @@ def bin_frf(
         masks.astype(np.int64) @ frf.n_averages,
         frf.n_cycles,
         frf.confidence,
+        coherence=_band_coherence(masks, frf.coherence, frf.input_power),
     )
+
+
+def _band_coherence(masks: NDArray[np.bool_], coh: FloatArray, sxx: FloatArray) -> FloatArray:
+    """Input-power-weighted mean of the lines' coherences per band, (B,); NaN
+    where no line of a band has a coherence (a single average)."""
+    ok = np.isfinite(coh)
+    w = masks * np.where(ok, sxx, 0.0)
+    total = w.sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = (w @ np.where(ok, coh, 0.0)) / total
+    return np.where(total > 0, out, np.nan)
 
 
 def common_window(periods: Sequence[float]) -> float:
@@ -363,11 +393,13 @@ def _assemble(
     n_avg: IntArray,
     n_cycles: int,
     confidence: float,
+    coherence: FloatArray | None = None,
 ) -> FrequencyResponse:
-    """Build a :class:`FrequencyResponse` (FRF, coherence, bounds) from spectra."""
+    """Build a :class:`FrequencyResponse` (FRF, coherence, bounds) from spectra
+    (``coherence``: given per point instead of computed from the spectra)."""
     with np.errstate(divide="ignore", invalid="ignore"):
         h = np.where(sxx > 0, sxy / sxx, np.nan + 0j)
-        coh = np.abs(sxy) ** 2 / (sxx * syy)
+        coh = np.abs(sxy) ** 2 / (sxx * syy) if coherence is None else coherence
     many = n_avg >= 2
     coh = np.where(many & np.isfinite(coh), np.clip(coh, 0.0, 1.0), np.nan)
     coh = np.where(many & (syy == 0) & (sxx > 0), 0.0, coh)  # zero output: no coherence

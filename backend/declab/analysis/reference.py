@@ -5,7 +5,11 @@ Freiburg normal-subject group means for a 1 deg peak-to-peak PRTS support tilt
 with eyes closed: gain (deg/deg) and phase (deg) of the leg and the trunk angle
 in space at the 11 lab frequencies (:data:`declab.analysis.frf.LAB_FREQUENCIES_HZ`),
 from ``ANALYSIS/MATLAB/NPsubject.mat`` of the public COMTEST repository of the
-Eurobench project (field ``NP.eyes(2).prts.LB|UB.Rot_1.tf``).
+Eurobench project (field ``NP.eyes(2).prts.LB|UB.Rot_1.tf``). Beside it,
+``human_reference_freiburg_eo.csv`` holds the same group means with eyes open
+(``NP.eyes(1)``), for trials with ``vision = "open"``. The file's other
+amplitude (0.5 deg) is deliberately not shipped: it is held out as the lab's
+independent test of amplitude behaviour.
 
 User references are CSV (``#`` comment lines allowed) or Parquet tables with
 columns ``frequency_hz``, ``gain``, ``phase_deg`` and optionally ``segment``.
@@ -38,6 +42,8 @@ from declab.errors import ParameterError
 
 __all__ = [
     "DEFAULT_SEGMENT",
+    "FREIBURG_EO_REFERENCE_NAME",
+    "FREIBURG_REFERENCES",
     "FREIBURG_REFERENCE_NAME",
     "ReferenceFrf",
     "human_likeness",
@@ -49,14 +55,21 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
 
-#: Legend name of the shipped reference.
+#: Legend name of the shipped eyes-closed reference.
 FREIBURG_REFERENCE_NAME = "Freiburg normal subjects (eyes closed, 1° PRTS tilt)"
+#: Legend name of the shipped eyes-open reference.
+FREIBURG_EO_REFERENCE_NAME = "Freiburg normal subjects (eyes open, 1° PRTS tilt)"
+
+#: The shipped references by vision condition: (file, legend name).
+FREIBURG_REFERENCES: dict[str, tuple[str, str]] = {
+    "closed": ("human_reference_freiburg.csv", FREIBURG_REFERENCE_NAME),
+    "open": ("human_reference_freiburg_eo.csv", FREIBURG_EO_REFERENCE_NAME),
+}
 
 #: Segment label used when a user table has no ``segment`` column.
 DEFAULT_SEGMENT = "response"
 
 _REQUIRED = ("frequency_hz", "gain", "phase_deg")
-_SHIPPED = "human_reference_freiburg.csv"
 
 
 @dataclass(frozen=True)
@@ -89,15 +102,18 @@ class ReferenceFrf:
 
 
 def load_reference(
-    path: str | Path | None = None, name: str | None = None
+    path: str | Path | None = None, name: str | None = None, vision: str = "closed"
 ) -> dict[str, ReferenceFrf]:
     """Load reference FRFs, one per segment.
 
     Args:
         path: CSV or Parquet file (``.parquet``/``.pq``); ``None`` loads the
-            shipped Freiburg set (segments ``"leg"`` and ``"trunk"``).
+            shipped Freiburg set of the ``vision`` condition (segments
+            ``"leg"`` and ``"trunk"``).
         name: Data-set name for legends; default: the Freiburg name for the
             shipped set, else the file name without suffix.
+        vision: ``"closed"`` or ``"open"``: which shipped set (eyes closed
+            or open); ignored with ``path``.
 
     Returns:
         ``{segment: ReferenceFrf}``; tables without a ``segment`` column give
@@ -108,17 +124,20 @@ def load_reference(
             non-finite, non-positive or duplicate frequencies, negative gains.
     """
     if path is None:
-        source = resources.files("declab").joinpath("data", _SHIPPED)
+        if vision not in FREIBURG_REFERENCES:
+            raise ParameterError("vision", vision, "'closed' or 'open'")
+        file, default_name = FREIBURG_REFERENCES[vision]
+        source = resources.files("declab").joinpath("data", file)
         with resources.as_file(source) as shipped:
             table = pd.read_csv(shipped, comment="#")
-        label = FREIBURG_REFERENCE_NAME if name is None else name
+        label = default_name if name is None else name
     else:
         p = Path(path)
         if not p.is_file():
             raise ParameterError("path", str(path), "an existing CSV or Parquet file")
         table = _read_table(p)
         label = p.stem if name is None else name
-    return _parse(table, label, _SHIPPED if path is None else str(path))
+    return _parse(table, label, FREIBURG_REFERENCES[vision][0] if path is None else str(path))
 
 
 def relative_errors(sim: FrequencyResponse, ref: ReferenceFrf) -> tuple[FloatArray, ComplexArray]:

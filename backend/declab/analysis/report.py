@@ -5,11 +5,13 @@ What a posture lab computes after a platform experiment, from a recorded
 
 * **Segments.** ``leg``: the angle in space of the line from the ankle to the
   hip (the human reference's leg segment); for a chain without a hip joint,
-  the lowest link. ``trunk``: the top trunk link in space (the HAT; in 4- to
-  6-link chains the trunk link below the head); absent for a SIP. ``com``:
-  the body COM angle seen from the ankle (column ``com_angle``). All in rad.
-  The leg angle is derived from the recorded link angles and the link lengths
-  in ``trial.metadata["body"]["links"]`` (:func:`leg_angle_space`).
+  the lowest link. ``trunk``: the hip-to-shoulder line in space (the HAT; in
+  4- to 6-link chains the trunk links below the neck); absent for a SIP.
+  ``com``: the body COM angle seen from the ankle (column ``com_angle``). All
+  in rad. Both are recorded columns (``leg_angle_space``,
+  ``trunk_angle_space``, :mod:`declab.body.segments`); for trials recorded
+  before they were, the leg is derived from the link angles and lengths in
+  ``trial.metadata["body"]["links"]`` (:func:`leg_angle_space`).
 * **Stimulus.** Read from ``metadata["stimulus"]`` (SI, written by every
   simulation) or, failing that, from the spec in ``metadata["spec"]``
   (:func:`detect_stimuli`).
@@ -47,7 +49,14 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from declab.analysis.frf import FrequencyResponse, bin_frf, common_window, frequency_response
+from declab.analysis.frf import (
+    LAB_TRANSLATION_BANDS_HZ,
+    LAB_TRANSLATION_FREQUENCIES_HZ,
+    FrequencyResponse,
+    bin_frf,
+    common_window,
+    frequency_response,
+)
 from declab.analysis.plots import bode_plot, trace_plot
 from declab.analysis.reference import ReferenceFrf, human_likeness_by_segment, load_reference
 from declab.analysis.sinusoid import sinusoid_response
@@ -69,6 +78,7 @@ __all__ = [
     "prts_frfs",
     "push_metrics",
     "segment_angles",
+    "trial_vision",
     "write_report",
 ]
 
@@ -213,10 +223,15 @@ def segment_angles(trial: Trial) -> dict[str, FloatArray]:
     See the module docstring for the definitions. Each has shape ``(T,)``.
     """
     links = _links(trial)
-    out = {"leg": leg_angle_space(trial.data, links)}
+    data = trial.data
+    if "leg_angle_space" in data.columns:  # recorded since 0.3 (declab.body.segments)
+        out = {"leg": data["leg_angle_space"].to_numpy(dtype=float)}
+    else:
+        out = {"leg": leg_angle_space(data, links)}
     trunk = _trunk_link(links)
     if trunk is not None:
-        out["trunk"] = _angle_column(trial.data, trunk)
+        column = "trunk_angle_space" if "trunk_angle_space" in data.columns else None
+        out["trunk"] = _angle_column(data, trunk if column is None else "trunk")
     if "com_angle" in trial.data.columns:
         out["com"] = trial.data["com_angle"].to_numpy(dtype=float)
     return out
@@ -357,7 +372,11 @@ def prts_frfs(
                 window_cycles=per_window,
             )
             lines[name] = frf
-            binned[name] = bin_frf(frf)
+            binned[name] = (
+                bin_frf(frf)
+                if column == "support_tilt"
+                else bin_frf(frf, LAB_TRANSLATION_FREQUENCIES_HZ, LAB_TRANSLATION_BANDS_HZ)
+            )
         out.append(PrtsFrf(s, column, per_window, discard, lines, binned))
     return out
 
@@ -423,7 +442,8 @@ def analyze_trial(
     Args:
         trial: The trial.
         reference: ``{segment: ReferenceFrf}`` to score a tilt PRTS against;
-            default: the shipped Freiburg reference.
+            default: the shipped Freiburg reference of the trial's vision
+            condition (eyes closed or open, :func:`trial_vision`).
 
     Returns:
         Keys ``name``, ``protocol``, ``outcome``, ``fall_time_s``, ``body``,
@@ -463,7 +483,7 @@ def write_report(
     out.mkdir(parents=True, exist_ok=True)
     stem = name or str(trial.metadata.get("name") or "trial")
     report, frfs = _analyse(trial, reference)
-    refs = _reference(reference)
+    refs = _reference(reference, trial)
     files: dict[str, str] = {}
     for item in frfs:
         which = "tilt" if item.is_tilt else "translation"
@@ -489,8 +509,22 @@ def write_report(
     return report
 
 
-def _reference(reference: Mapping[str, ReferenceFrf] | None) -> Mapping[str, ReferenceFrf]:
-    return load_reference() if reference is None else reference
+def _reference(
+    reference: Mapping[str, ReferenceFrf] | None, trial: Trial
+) -> Mapping[str, ReferenceFrf]:
+    """The user's reference, else the shipped one of the trial's vision condition."""
+    return load_reference(vision=trial_vision(trial)) if reference is None else reference
+
+
+def trial_vision(trial: Trial) -> str:
+    """``"open"`` or ``"closed"``: whether the trial's controller used vision."""
+    controller = trial.metadata.get("controller")
+    if isinstance(controller, Mapping) and controller.get("vision"):
+        return "open"
+    spec = trial.metadata.get("spec")
+    if isinstance(spec, Mapping) and spec.get("vision") == "open":
+        return "open"
+    return "closed"
 
 
 def _analyse(
@@ -523,7 +557,7 @@ def _analyse(
     except ParameterError as exc:
         notes.append(f"no PRTS FRF: {exc}")
     report["frf"] = [_frf_entry(item) for item in frfs]
-    report["human_likeness"] = _score(frfs, stimuli, _reference(reference), notes)
+    report["human_likeness"] = _score(frfs, stimuli, _reference(reference, trial), notes)
     report["sinusoid"] = _sinusoids(trial, stimuli, segs, notes)
     report["transient"] = _transients(t, stimuli, segs, notes)
     report["push"] = _pushes(t, stimuli, segs, notes)

@@ -131,6 +131,12 @@ class DecChain:
         dt: Control period, s (default 1 ms, the physics rate).
         g: Gravitational acceleration, m/s^2.
         fast: Run the numba-compiled step (default: when numba is available).
+        vision: Eyes open: every module fuses the visual space reference
+            with its vestibular tilt estimate (weights in its ``vision``
+            parameters). Default: eyes closed.
+        parameter_set: The defaults the overrides apply to: ``"human"``
+            (fitted to human FRFs) or ``"paper"`` (see
+            :func:`~declab.dec.params.default_module_params`).
 
     Raises:
         ParameterError: An override names an unknown joint or a parameter is
@@ -144,6 +150,8 @@ class DecChain:
         dt: float = 0.001,
         g: float = GRAVITY,
         fast: bool | None = None,
+        vision: bool = False,
+        parameter_set: str = "human",
     ) -> None:
         check_range("controller.dt", dt, 1e-5, 0.05)
         overrides = dict(modules or {})
@@ -155,6 +163,8 @@ class DecChain:
                     "a joint of the body: " + ", ".join(chain.joint_names),
                 )
         self.chain, self.dt, self.g = chain, dt, g
+        self.vision = bool(vision)
+        self.parameter_set = parameter_set
         self.fast = HAVE_NUMBA if fast is None else bool(fast)
         if self.fast and not HAVE_NUMBA:
             raise ParameterError("controller.fast", True, "False (numba is not installed)")
@@ -163,13 +173,14 @@ class DecChain:
         lengths = [link.length for link in chain.links[:-1]] + [chain.head_height]
         self.modules: list[DecModule] = []
         for j, (link, joint) in enumerate(zip(chain.links, chain.joint_names, strict=True)):
-            p = default_module_params(joint, j)
+            p = default_module_params(joint, j, chain.name, parameter_set)
             o = overrides.get(joint)
             if isinstance(o, ModuleParams):
                 p = o
             elif o is not None:
                 p = p.with_updates(**dict(o))
-            self.modules.append(DecModule(link, p, float(mgh[j]), lengths[j], dt, g))  # validates
+            module = DecModule(link, p, float(mgh[j]), lengths[j], dt, g, self.vision)  # validates
+            self.modules.append(module)
         # One set of arrays for the chain: the modules' parameter rows stacked.
         self.arrays = ControllerArrays(np.vstack([m.arrays.P for m in self.modules]))
         for j, module in enumerate(self.modules):
@@ -243,4 +254,10 @@ class DecChain:
             d["target"] = m.params.target.name.lower()
             d["mgh"] = float(mgh)
             out[m.joint] = d
-        return {"fast": self.fast, "dt": self.dt, "modules": out}
+        return {
+            "fast": self.fast,
+            "dt": self.dt,
+            "vision": self.vision,
+            "parameter_set": self.parameter_set,
+            "modules": out,
+        }

@@ -29,6 +29,7 @@ __all__ = [
     "compiled",
     "contact_torque",
     "deadzone",
+    "fuse",
     "gravity_torque",
     "head_pitch",
     "inertia_above",
@@ -41,6 +42,7 @@ __all__ = [
     "self_acceleration",
     "sources_tag",
     "specific_force_to_world",
+    "visual_support_tilt",
 ]
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -150,6 +152,30 @@ def lowpass_coefficient(tau: float, dt: float) -> float:
     """Exact discretisation ``1 - exp(-dt / tau)`` of a first-order low-pass;
     1 (no filtering) for ``tau = 0``."""
     return 1.0 if tau <= 0.0 else float(1.0 - np.exp(-dt / tau))
+
+
+@jitable
+def fuse(vestibular: float, visual: float, weight: float) -> float:
+    """Sensory reweighting of two estimates of one quantity (Peterka 2002;
+    Assländer & Peterka 2014): ``(1 - w) vestibular + w visual``, ``w`` in [0, 1]."""
+    return vestibular + weight * (visual - vestibular)
+
+
+@jitable
+def visual_support_tilt(alpha: float, omega: float, threshold: float) -> tuple[float, float]:
+    """The support tilt as the visual space reference gives it, rad and rad/s.
+
+    Vision sees the head's orientation relative to the earth-fixed scene; the
+    joint angles carry it down to the support (eqs. 4-6), as for the
+    vestibular signal, so ``alpha`` and ``omega`` are the support's angle in
+    space and its rate. Unlike the vestibular tilt estimate (a velocity cue
+    integrated, Sec. III.I), vision gives *position*: the dead zone acts on
+    the angle (``threshold`` rad), and the rate returned is the exact
+    derivative of the dead-zoned angle (``omega`` outside the dead zone, 0
+    inside), so position and velocity channels stay consistent.
+    """
+    x = deadzone(alpha, threshold)
+    return x, omega if abs(alpha) > threshold else 0.0
 
 
 # ----------------------------------------------------------------- sensing

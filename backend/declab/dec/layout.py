@@ -18,16 +18,19 @@ P_M, P_L, P_H, P_I, P_MGH, P_TARGET = 0, 1, 2, 3, 4, 5
 P_KP, P_KD, P_KI, P_KPAS, P_DPAS, P_DSERVO, P_DERIV_A = 6, 7, 8, 9, 10, 11, 12
 # estimate e (0 tilt, 1 gravity, 2 acceleration, 3 contact): base + e
 P_EN, P_GAIN, P_THR, P_LPA, P_DEL = 13, 17, 21, 25, 29
-NP = 33
+# the visual space reference (eyes open): on, weight, dead zone, low-pass, delay
+P_VEN, P_VW, P_VTHR, P_VLPA, P_VDEL = 33, 34, 35, 36, 37
+NP = 38
 
 # --- S: state -------------------------------------------------------------
 S_INT, S_TILT_V, S_TILT_X, S_LP_G, S_LP_A, S_LP_C = 0, 1, 2, 3, 4, 5
 S_W_PREV, S_ALPHA, S_H_PREV, S_TAU_A = 6, 7, 8, 9
-NS = 10
+S_VIS_X, S_VIS_V = 10, 11
+NS = 12
 
 # --- B: delay channels ------------------------------------------------------
-CH_Y, CH_YD, CH_TX, CH_TV, CH_G, CH_A, CH_C = 0, 1, 2, 3, 4, 5, 6
-NCH = 7
+CH_Y, CH_YD, CH_TX, CH_TV, CH_G, CH_A, CH_C, CH_VX, CH_VV = 0, 1, 2, 3, 4, 5, 6, 7, 8
+NCH = 9
 
 # --- W: scratch -------------------------------------------------------------
 W_Q, W_QD, W_TAU, W_ASP, W_WSP, W_MUP, W_CX, W_CZ, W_CDX, W_CDZ = 0, 1, 2, 3, 4, 5, 6, 7, 8, 9

@@ -39,6 +39,11 @@ from declab.dec.layout import (
     P_MGH,
     P_TARGET,
     P_THR,
+    P_VDEL,
+    P_VEN,
+    P_VLPA,
+    P_VTHR,
+    P_VW,
     R_ACCEL,
     R_CONTACT,
     R_GRAVITY,
@@ -63,7 +68,9 @@ def _steps(delay: float, dt: float) -> int:
     return round(delay / dt)
 
 
-def parameter_row(params: ModuleParams, link: Link, length: float, mgh: float, dt: float) -> Array:
+def parameter_row(
+    params: ModuleParams, link: Link, length: float, mgh: float, dt: float, vision: bool = False
+) -> Array:
     """One row of the parameter array ``P`` (absolute SI values), shape (NP,).
 
     Args:
@@ -71,6 +78,8 @@ def parameter_row(params: ModuleParams, link: Link, length: float, mgh: float, d
             link: to the head sensors), m.
         mgh: The module's normalisation ``m^UP g h`` upright, N m.
         dt: Control period, s (delays become whole steps, filters exact).
+        vision: Eyes open: the visual space reference is used (with the
+            module's ``vision`` parameters, unless they disable it).
     """
     row = np.zeros(NP)
     row[P_M], row[P_L], row[P_H], row[P_I] = link.mass, length, link.com, link.inertia
@@ -87,6 +96,10 @@ def parameter_row(params: ModuleParams, link: Link, length: float, mgh: float, d
         row[P_THR + e] = est.threshold
         row[P_LPA + e] = lowpass_coefficient(est.lowpass, dt)
         row[P_DEL + e] = _steps(est.delay, dt)
+    vis = params.vision
+    row[P_VEN] = 1.0 if (vision and vis.enabled) else 0.0
+    row[P_VW], row[P_VTHR] = vis.gain, vis.threshold
+    row[P_VLPA], row[P_VDEL] = lowpass_coefficient(vis.lowpass, dt), _steps(vis.delay, dt)
     return row
 
 
@@ -96,7 +109,7 @@ class ControllerArrays:
     def __init__(self, P: Array) -> None:
         self.P = P
         n = P.shape[0]
-        longest = int(max(P[:, P_DSERVO].max(), P[:, P_DEL : P_DEL + 4].max()))
+        longest = int(max(P[:, P_DSERVO].max(), P[:, P_DEL : P_DEL + 4].max(), P[:, P_VDEL].max()))
         self.S = np.zeros((n, NS))
         # Ring buffers longer than the longest delay, a power of two long so
         # that the ring index is a bit mask, not an integer division.
@@ -123,6 +136,7 @@ class DecModule:
         mgh: ``m^UP g h`` of everything above the joint, upright, N m.
         length: Joint-to-next-joint length (top link: joint to head), m.
         dt: Control period, s.
+        vision: Eyes open (the visual space reference is used).
     """
 
     def __init__(
@@ -133,10 +147,13 @@ class DecModule:
         length: float,
         dt: float,
         g: float = GRAVITY,
+        vision: bool = False,
     ) -> None:
         params.validate(f"modules.{link.joint}")
         self.link, self.params, self.dt, self.g = link, params, dt, g
-        self.arrays = ControllerArrays(parameter_row(params, link, length, mgh, dt)[None, :])
+        self.vision = vision
+        row = parameter_row(params, link, length, mgh, dt, vision)
+        self.arrays = ControllerArrays(row[None, :])
         self.index = 0
         self.k = 0
 

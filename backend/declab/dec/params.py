@@ -17,10 +17,12 @@ from declab.errors import ParameterError, check_range
 
 __all__ = [
     "ESTIMATES",
+    "PARAMETER_SETS",
     "EstimateParams",
     "ModuleParams",
     "Target",
     "default_module_params",
+    "paper_module_params",
 ]
 
 #: The four disturbance estimates, in this order everywhere (arrays, columns).
@@ -77,7 +79,14 @@ class ModuleParams:
         passive_k, passive_d: Passive stiffness and damping (eq. 3), normalised
             by m g h: 1, s. They act on the joint angle with no delay.
         servo_delay: Proprioceptive delay of the servo loop, s.
-        tilt, gravity, acceleration, contact: The four estimates.
+        tilt, gravity, acceleration, contact: The four estimates; each
+            ``delay`` is the whole delay of that path from the sensors to the
+            joint torque (the lumped delay of the DEC loop, Sec. II.A).
+        vision: The visual space reference, used with eyes open only
+            (:class:`~declab.dec.chain.DecChain` ``vision=True``): ``gain`` is
+            its weight against the vestibular tilt estimate (0-1),
+            ``threshold`` a dead zone on the visual support angle (rad),
+            ``lowpass`` and ``delay`` its filter and path delay (s).
         derivative_lowpass: Time constant of the filter on the numerical
             derivatives (link angular acceleration, eq. 12; d/dt of the angular
             momentum, eq. 17), s.
@@ -95,6 +104,7 @@ class ModuleParams:
     acceleration: EstimateParams = field(default_factory=EstimateParams)
     contact: EstimateParams = field(default_factory=EstimateParams)
     derivative_lowpass: float = 0.01
+    vision: EstimateParams = field(default_factory=lambda: EstimateParams(gain=0.0))
 
     def estimate(self, name: str) -> EstimateParams:
         """The parameters of the estimate called ``name`` (one of :data:`ESTIMATES`)."""
@@ -119,6 +129,8 @@ class ModuleParams:
         check_range(f"{where}.derivative_lowpass", self.derivative_lowpass, 0.0, 1.0)
         for name in ESTIMATES:
             self.estimate(name).validate(f"{where}.{name}")
+        self.vision.validate(f"{where}.vision")
+        check_range(f"{where}.vision.gain", self.vision.gain, 0.0, 1.0)
 
     def with_updates(self, **changes: Any) -> ModuleParams:
         """A copy with fields replaced; estimates may be given as dicts of changes."""
@@ -126,9 +138,9 @@ class ModuleParams:
         for key in changes:
             if key not in valid:
                 raise ParameterError(key, changes[key], "one of " + ", ".join(sorted(valid)))
-        for name in ESTIMATES:
+        for name in (*ESTIMATES, "vision"):
             if isinstance(changes.get(name), dict):
-                changes[name] = replace(self.estimate(name), **changes[name])
+                changes[name] = replace(getattr(self, name), **changes[name])
         return replace(self, **changes)
 
 
@@ -162,8 +174,37 @@ PAPER_CONTACT = EstimateParams(
 SPINE_JOINTS = ("lumbar", "thoracic", "neck")
 
 
-def default_module_params(joint: str, index: int) -> ModuleParams:
-    """Defaults for the module at ``joint`` (``index`` 0 = lowest joint).
+#: The named parameter sets: ``"human"`` (the default: fitted to human FRFs,
+#: :mod:`declab.dec.human`) and ``"paper"`` (the DEC paper's values, the
+#: defaults of DEC Lab 0.1-0.2).
+PARAMETER_SETS = ("human", "paper")
+
+
+def default_module_params(
+    joint: str, index: int, body: str | None = None, parameter_set: str = "human"
+) -> ModuleParams:
+    """Defaults for the module at ``joint`` (``index`` 0 = lowest joint) of
+    ``body`` (a chain name: ``sip``, ``dip``, ``humanoid``, ``4-link``, ...)
+    in the named ``parameter_set`` (:data:`PARAMETER_SETS`).
+
+    ``"human"`` takes the fitted values of :data:`declab.dec.human.HUMAN_SETS`
+    for that body (chains of 4-6 links: the humanoid's for the ankle, knee and
+    hip) over the paper's; a joint or body without fitted values keeps the
+    paper's. ``"paper"``: :func:`paper_module_params`.
+    """
+    if parameter_set not in PARAMETER_SETS:
+        raise ParameterError("controller.parameter_set", parameter_set, ", ".join(PARAMETER_SETS))
+    base = paper_module_params(joint, index)
+    if parameter_set == "paper" or body is None:
+        return base
+    from declab.dec.human import human_changes
+
+    changes = human_changes(body, joint)
+    return base.with_updates(**changes) if changes else base
+
+
+def paper_module_params(joint: str, index: int) -> ModuleParams:
+    """The paper's defaults for the module at ``joint`` (``index`` 0 = lowest joint).
 
     Ankle, knee and hip control the orientation in space of the COM above
     them (for the humanoid's hip that is the HAT's orientation, its COM lying

@@ -19,6 +19,7 @@ from declab.dec.kernels import (
     com_angle_rate,
     contact_torque,
     deadzone,
+    fuse,
     gravity_torque,
     head_pitch,
     inertia_above,
@@ -29,6 +30,7 @@ from declab.dec.kernels import (
     passive_torque,
     self_acceleration,
     specific_force_to_world,
+    visual_support_tilt,
 )
 from declab.dec.layout import (
     CH_A,
@@ -36,6 +38,8 @@ from declab.dec.layout import (
     CH_G,
     CH_TV,
     CH_TX,
+    CH_VV,
+    CH_VX,
     CH_Y,
     CH_YD,
     NNOISE0,
@@ -62,6 +66,11 @@ from declab.dec.layout import (
     P_MGH,
     P_TARGET,
     P_THR,
+    P_VDEL,
+    P_VEN,
+    P_VLPA,
+    P_VTHR,
+    P_VW,
     R_ACCEL,
     R_CONTACT,
     R_EST_ACCEL,
@@ -81,6 +90,8 @@ from declab.dec.layout import (
     S_TAU_A,
     S_TILT_V,
     S_TILT_X,
+    S_VIS_V,
+    S_VIS_X,
     S_W_PREV,
     SENS_AX,
     SENS_AZ,
@@ -282,6 +293,16 @@ def module_up(
     S[j, S_TILT_V] = lowpass(S[j, S_TILT_V], v, P[j, P_LPA + E_TILT])
     S[j, S_TILT_X] += dt * S[j, S_TILT_V]
 
+    # (I') visual space reference (eyes open): the earth-fixed scene gives the
+    # head's orientation in space, down-channelled to the support as the
+    # vestibular signal is (eqs. 4-6): a *position* cue of the support tilt,
+    # with its own dead zone, low-pass and delay; weighted against the
+    # vestibular estimate (sensory reweighting), see visual_support_tilt.
+    w_v = P[j, P_VW] if P[j, P_VEN] > 0.5 else 0.0
+    vx, vv = visual_support_tilt(alpha_sup, omega_sup, P[j, P_VTHR])
+    S[j, S_VIS_X] = lowpass(S[j, S_VIS_X], vx, P[j, P_VLPA])
+    S[j, S_VIS_V] = lowpass(S[j, S_VIS_V], vv, P[j, P_VLPA])
+
     # (II) gravity as angle equivalent tau_g / (m g h) (eqs. 7-8), fused with
     # the prediction of a voluntary movement at unity gain (Sec. V): threshold
     # and gain act on the unpredicted part only.
@@ -315,7 +336,7 @@ def module_up(
     S[j, S_LP_C] = lowpass(S[j, S_LP_C], e_c, P[j, P_LPA + E_CONTACT])
 
     # The estimates as this module sees them (processed, before their delays).
-    R[j, R_EST_TILT] = S[j, S_TILT_X] + q_below
+    R[j, R_EST_TILT] = fuse(S[j, S_TILT_X], S[j, S_VIS_X], w_v) + q_below
     R[j, R_EST_GRAVITY] = S[j, S_LP_G] * mgh
     R[j, R_EST_ACCEL] = S[j, S_LP_A] * mgh
     R[j, R_EST_CONTACT] = S[j, S_LP_C] * mgh
@@ -328,10 +349,20 @@ def module_up(
     B[j, wpos, CH_G] = S[j, S_LP_G]
     B[j, wpos, CH_A] = S[j, S_LP_A]
     B[j, wpos, CH_C] = S[j, S_LP_C]
+    B[j, wpos, CH_VX] = S[j, S_VIS_X]
+    B[j, wpos, CH_VV] = S[j, S_VIS_V]
     y_d = _delayed(B, j, CH_Y, wpos, P[j, P_DSERVO])
     yd_d = _delayed(B, j, CH_YD, wpos, P[j, P_DSERVO])
-    tx_d = use_tilt * _delayed(B, j, CH_TX, wpos, P[j, P_DEL + E_TILT])
-    tv_d = use_tilt * _delayed(B, j, CH_TV, wpos, P[j, P_DEL + E_TILT])
+    tx_d = use_tilt * fuse(
+        _delayed(B, j, CH_TX, wpos, P[j, P_DEL + E_TILT]),
+        _delayed(B, j, CH_VX, wpos, P[j, P_VDEL]),
+        w_v,
+    )
+    tv_d = use_tilt * fuse(
+        _delayed(B, j, CH_TV, wpos, P[j, P_DEL + E_TILT]),
+        _delayed(B, j, CH_VV, wpos, P[j, P_VDEL]),
+        w_v,
+    )
     g_d = _delayed(B, j, CH_G, wpos, P[j, P_DEL + E_GRAVITY])
     a_d = _delayed(B, j, CH_A, wpos, P[j, P_DEL + E_ACCEL])
     c_d = _delayed(B, j, CH_C, wpos, P[j, P_DEL + E_CONTACT])

@@ -20,28 +20,32 @@ __all__ = ["body_layout", "module_defaults"]
 _N_LINKS = {"sip": 1, "dip": 2, "humanoid": 3}
 
 
-def body_layout(body: BodySpec | dict[str, Any]) -> dict[str, Any]:
+def body_layout(body: BodySpec | dict[str, Any], parameter_set: str = "human") -> dict[str, Any]:
     """Joints, links and module defaults of a body spec (no model is compiled)."""
     spec = body if isinstance(body, BodySpec) else BodySpec.model_validate(body)
     if spec.chain == "custom":
         assert spec.links is not None
         joints = [lk.joint for lk in spec.links]
         links = [lk.name for lk in spec.links]
+        name = "custom"
     else:
         from declab.body.anthropometry import n_link
 
         chain = n_link(_N_LINKS.get(spec.chain, spec.n_links), spec.height_m, spec.mass_kg)
-        joints, links = list(chain.joint_names), list(chain.link_names)
+        joints, links, name = list(chain.joint_names), list(chain.link_names), chain.name
     return {
         "joints": joints,
         "links": links,
-        "modules": {j: module_defaults(j, i) for i, j in enumerate(joints)},
+        "modules": {j: module_defaults(j, i, name, parameter_set) for i, j in enumerate(joints)},
     }
 
 
-def module_defaults(joint: str, index: int) -> dict[str, Any]:
-    """The defaults of one module as :class:`~declab.spec.ModuleSpec` fields."""
-    p = default_module_params(joint, index)
+def module_defaults(
+    joint: str, index: int, body: str | None = None, parameter_set: str = "human"
+) -> dict[str, Any]:
+    """The defaults of one module of ``body`` (a chain name) as
+    :class:`~declab.spec.ModuleSpec` fields."""
+    p = default_module_params(joint, index, body, parameter_set)
     out: dict[str, Any] = {
         "target": p.target.name.lower(),
         "kp_mgh": p.kp,
@@ -53,6 +57,7 @@ def module_defaults(joint: str, index: int) -> dict[str, Any]:
     }
     for name in ESTIMATES:
         out[name] = _estimate(p.estimate(name))
+    out["vision"] = _estimate(p.vision)
     return out
 
 

@@ -1,0 +1,133 @@
+"""Physiological ranges of the DEC parameters, with their sources: one table.
+
+Every default and every fitted parameter of a human-like parameter set must
+lie inside the range given here (``tests/test_physiology.py`` checks the
+shipped sets; :mod:`declab.identification` uses the ranges as the bounds and
+the typical values as the centres of its priors). Values are in the spec's
+edge units (gains as fractions of the module's m g h, delays in ms,
+thresholds in deg or deg/s, weights 1).
+
+Sources (short keys in :attr:`PhysiologicalRange.source`):
+
+* **Peterka 2002**: R. J. Peterka, Sensorimotor integration in human postural
+  control, J. Neurophysiol. 88:1097-1118. Independent-channel fits to PRTS
+  support-tilt FRFs: active stiffness K_P 1.1-1.6 m g h (mean about 1.25),
+  damping K_D 0.3-0.45 m g h s, integral K_I 0-0.3 m g h/s, lumped delay
+  150-200 ms, proprioceptive weight 0.3-0.8 with eyes closed (falling with
+  amplitude), visual weight 0.1-0.4 with eyes open at small amplitudes.
+* **Cenciarini & Peterka 2006**: J. Neurophysiol. 95:2733-2750: the lumped
+  delay splits into a shorter sensory and a longer central part.
+* **Loram & Lakie 2002**: J. Physiol. 545:1041-1053: intrinsic ankle
+  stiffness about 0.9 of the toppling torque per angle (upper bound);
+  **Casadio et al. 2005** (Clin. Biomech. 20:1116) about 0.64; Peterka 2002
+  and the paper (Sec. II.A) about 0.1-0.2 of m g h (lower range).
+* **Nashner 1976 / Diener et al. 1984**: short- and medium-latency stretch
+  reflexes of the leg muscles 40-120 ms (the paper: about 60 ms at the ankle).
+* **Paper**: Lippi, Mergner, Hettich (the DEC paper, Sec. II-V): lumped delay
+  about 180 ms, human-like gains below 1, tilt threshold 0.18 deg/s after
+  Maurer et al. 2006.
+* **Benson 1989 / Mergner 2009**: vestibular rotation-velocity thresholds
+  0.1-0.5 deg/s; **Mergner et al. 2009** (J. Neurophysiol. 101:2863) and
+  **Assländer & Peterka 2014** (J. Neurophysiol. 111:1852): visual space
+  reference, position thresholds up to about 0.5 deg, visual delays
+  100-250 ms.
+* **Hettich et al. 2014**: G. Hettich, L. Assländer, A. Gollhofer,
+  T. Mergner, Hum. Mov. Sci. 37:123-146: a hip DEC module fitted to the same
+  Freiburg tilt data; hip gains of the order of the hip's m g h, trunk
+  stiffened by co-contraction.
+* **Lab choice**: where no human study pins the value (filters, knee
+  stiffening), a range wide enough to keep the simulation stable and narrow
+  enough to keep the module's behaviour DEC-like.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["PHYSIOLOGY", "PhysiologicalRange", "physiological_range"]
+
+
+@dataclass(frozen=True)
+class PhysiologicalRange:
+    """The allowed range and typical value of one parameter, edge units.
+
+    Attributes:
+        field: ``<field>`` or ``<estimate>.<field>`` (spec names, e.g.
+            ``kp_mgh``, ``tilt.threshold``, ``*.delay_ms``: any estimate).
+        joints: Joints the row applies to (``("*",)``: every joint).
+        lower, upper: The physiological range.
+        typical: A typical human value (the prior's centre).
+        source: Where the range comes from (see the module docstring).
+    """
+
+    field: str
+    joints: tuple[str, ...]
+    lower: float
+    upper: float
+    typical: float
+    source: str
+
+    def contains(self, value: float, tolerance: float = 1e-9) -> bool:
+        """Whether ``value`` lies in ``[lower, upper]``."""
+        return self.lower - tolerance <= value <= self.upper + tolerance
+
+
+_ANKLE = ("ankle",)
+_UPPER = ("hip", "knee", "lumbar", "thoracic", "neck")
+
+#: The table. The first row matching a joint and a field is the one in force.
+PHYSIOLOGY: tuple[PhysiologicalRange, ...] = (
+    PhysiologicalRange("kp_mgh", _ANKLE, 0.8, 1.6, 1.0, "Peterka 2002; paper Sec. II.A"),
+    PhysiologicalRange("kd_mgh", _ANKLE, 0.05, 0.6, 0.3, "Peterka 2002"),
+    PhysiologicalRange("ki_mgh", _ANKLE, 0.0, 0.3, 0.05, "Peterka 2002"),
+    PhysiologicalRange(
+        "passive_k_mgh", _ANKLE, 0.05, 0.9, 0.15, "Loram & Lakie 2002; Casadio 2005; paper"
+    ),
+    PhysiologicalRange("passive_d_mgh", _ANKLE, 0.0, 0.15, 0.05, "Peterka 2002; paper"),
+    PhysiologicalRange("servo_delay_ms", ("*",), 40.0, 120.0, 60.0, "Nashner 1976; paper"),
+    PhysiologicalRange("kp_mgh", ("hip",), 0.4, 2.5, 1.0, "Hettich 2014"),
+    PhysiologicalRange("kd_mgh", ("hip",), 0.02, 0.6, 0.3, "Hettich 2014"),
+    PhysiologicalRange("ki_mgh", ("hip",), 0.0, 0.3, 0.05, "Hettich 2014"),
+    PhysiologicalRange("passive_k_mgh", ("hip",), 0.0, 2.0, 0.15, "Hettich 2014 (co-contraction)"),
+    PhysiologicalRange("passive_d_mgh", ("hip",), 0.0, 0.4, 0.05, "Hettich 2014"),
+    PhysiologicalRange("kp_mgh", _UPPER, 0.4, 2.5, 1.0, "lab choice (as the hip)"),
+    PhysiologicalRange("kd_mgh", _UPPER, 0.02, 0.6, 0.3, "lab choice (as the hip)"),
+    PhysiologicalRange("ki_mgh", _UPPER, 0.0, 0.3, 0.05, "lab choice (as the hip)"),
+    PhysiologicalRange("passive_k_mgh", _UPPER, 0.0, 8.0, 4.0, "lab choice: stiffened joints"),
+    PhysiologicalRange("passive_d_mgh", _UPPER, 0.0, 1.0, 0.5, "lab choice: stiffened joints"),
+    PhysiologicalRange("tilt.gain", ("*",), 0.3, 1.0, 0.75, "Peterka 2002 (1 - W_prop); paper"),
+    PhysiologicalRange("tilt.threshold", ("*",), 0.0, 0.5, 0.18, "Benson 1989; Maurer 2006"),
+    PhysiologicalRange("gravity.gain", ("*",), 0.3, 1.0, 0.8, "paper Sec. V (human-like < 1)"),
+    PhysiologicalRange("gravity.threshold", ("*",), 0.0, 0.5, 0.1, "lab choice"),
+    PhysiologicalRange("acceleration.gain", ("*",), 0.0, 1.0, 0.3, "paper Sec. III.III"),
+    PhysiologicalRange("acceleration.threshold", ("*",), 0.0, 0.5, 0.05, "lab choice"),
+    PhysiologicalRange("contact.gain", ("*",), 0.0, 1.0, 0.5, "paper Sec. III.IV"),
+    PhysiologicalRange("contact.threshold", ("*",), 0.0, 1.0, 0.2, "lab choice"),
+    PhysiologicalRange("*.delay_ms", ("*",), 150.0, 220.0, 180.0, "paper Sec. II.A; Peterka 2002"),
+    PhysiologicalRange("*.lowpass_ms", ("*",), 0.0, 300.0, 0.0, "lab choice"),
+    PhysiologicalRange("vision.gain", ("*",), 0.0, 0.8, 0.3, "Peterka 2002; Assländer 2014"),
+    PhysiologicalRange("vision.threshold", ("*",), 0.0, 0.5, 0.1, "Mergner 2009"),
+    PhysiologicalRange("vision.delay_ms", ("*",), 100.0, 250.0, 180.0, "Assländer 2014"),
+    PhysiologicalRange("vision.lowpass_ms", ("*",), 0.0, 500.0, 0.0, "lab choice"),
+)
+
+
+def physiological_range(joint: str, field: str) -> PhysiologicalRange | None:
+    """The row of :data:`PHYSIOLOGY` for ``joint`` and ``field`` (``kp_mgh``,
+    ``tilt.gain``, ``vision.delay_ms``, ...), or ``None`` if the table has none."""
+    estimate, _, name = field.rpartition(".")
+    for row in PHYSIOLOGY:
+        if joint not in row.joints and row.joints != ("*",):
+            continue
+        r_est, _, r_name = row.field.rpartition(".")
+        if r_name != name:
+            continue
+        if r_est == estimate or (r_est == "*" and estimate and estimate != "vision"):
+            return row
+        if (
+            r_est == "*"
+            and estimate == "vision"
+            and not any(other.field == f"vision.{name}" for other in PHYSIOLOGY)
+        ):
+            return row
+    return None

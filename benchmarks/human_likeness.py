@@ -1,0 +1,220 @@
+"""How human-like are DEC Lab's defaults? The targets of the human-likeness work, as a table.
+
+    python benchmarks/human_likeness.py              # score the shipped presets
+    python benchmarks/human_likeness.py --fit dip    # re-identify a body's parameter set
+
+Scores: the human-likeness distance (mean over the 11 lab frequencies of
+``|H_sim - H_human| / mean |H_human|``... see ``declab.analysis.reference``:
+the relative complex error of the binned FRFs; 0 is identical) of the leg and
+trunk against the Freiburg 1 deg means, eyes closed (EC) and open (EO), with
+the shipped presets ``experiments/prts_tilt_{dip,humanoid}_1deg[_eo].toml``
+and the default (human) parameter set. Targets: EC leg <= 0.10, trunk <= 0.12;
+EO leg <= 0.12, trunk <= 0.15. Also printed: whether every value of the
+default sets lies inside its physiological range
+(:mod:`declab.dec.physiology`) and the ankle's net servo stiffness.
+
+``--fit BODY`` runs the joint EC + EO identification (:mod:`declab.identification`)
+of that body's parameters and prints the changes for ``declab/dec/human.py``,
+writing the report (JSON, Bode figures, table) to ``storage/fits``. It is not a
+test: it takes minutes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "backend"))
+
+from declab.analysis.reference import human_likeness_by_segment, load_reference  # noqa: E402
+from declab.analysis.report import prts_frfs  # noqa: E402
+from declab.spec import load_spec  # noqa: E402
+
+TARGETS = {("closed", "leg"): 0.10, ("closed", "trunk"): 0.12}
+TARGETS |= {("open", "leg"): 0.12, ("open", "trunk"): 0.15}
+
+#: The parameters a body's joint fit identifies, by body.
+FIT_PARAMETERS: dict[str, list[str]] = {
+    "sip": [
+        "ankle.kp_mgh",
+        "ankle.kd_mgh",
+        "ankle.ki_mgh",
+        "ankle.passive_k_mgh",
+        "ankle.passive_d_mgh",
+        "ankle.servo_delay_ms",
+        "ankle.*.delay_ms",
+        "ankle.tilt.gain",
+        "ankle.tilt.threshold",
+        "ankle.gravity.gain",
+        "ankle.vision.gain",
+        "ankle.vision.threshold",
+        "ankle.vision.delay_ms",
+    ],
+}
+FIT_PARAMETERS["dip"] = [
+    *FIT_PARAMETERS["sip"],
+    "hip.kp_mgh",
+    "hip.kd_mgh",
+    "hip.ki_mgh",
+    "hip.passive_k_mgh",
+    "hip.passive_d_mgh",
+    "hip.servo_delay_ms",
+    "hip.*.delay_ms",
+    "hip.tilt.gain",
+    "hip.gravity.gain",
+    "hip.acceleration.gain",
+    "hip.vision.gain",
+]
+FIT_PARAMETERS["humanoid"] = list(FIT_PARAMETERS["dip"])
+
+
+def score_presets(bodies: list[str]) -> list[dict[str, object]]:
+    """Score the shipped 1 deg presets of ``bodies`` (EC and EO)."""
+    from declab.experiment import run_experiment
+
+    rows = []
+    for body in bodies:
+        for vision, suffix in (("closed", ""), ("open", "_eo")):
+            path = ROOT / "experiments" / f"prts_tilt_{body}_1deg{suffix}.toml"
+            if not path.is_file():
+                continue
+            started = time.perf_counter()
+            trial = run_experiment(load_spec(path))
+            if trial.outcome != "completed":
+                rows.append({"body": body, "vision": vision, "outcome": trial.outcome})
+                continue
+            item = next(i for i in prts_frfs(trial) if i.is_tilt)
+            ref = load_reference(vision=vision)
+            sims = {s: f for s, f in item.binned.items() if s in ref}
+            scores = human_likeness_by_segment(sims, ref)
+            rows.append(
+                {
+                    "body": body,
+                    "vision": vision,
+                    "outcome": trial.outcome,
+                    "scores": scores,
+                    "seconds": time.perf_counter() - started,
+                }
+            )
+    return rows
+
+
+def parameter_check(bodies: list[str]) -> list[str]:
+    """Lines on the default sets: ranges and the ankle's net stiffness."""
+    from declab.dec.params import default_module_params
+    from declab.dec.physiology import physiological_range
+    from declab.experiment import build_body
+    from declab.spec import BodySpec
+
+    lines = []
+    for body in bodies:
+        chain = build_body(BodySpec(chain=body))  # type: ignore[arg-type]
+        outside = []
+        for j, joint in enumerate(chain.joint_names):
+            p = default_module_params(joint, j, chain.name)
+            for name, value in _edge_values(p).items():
+                row = physiological_range(joint, name)
+                if row is not None and not row.contains(value):
+                    outside.append(f"{joint}.{name}={value:g} not in [{row.lower}, {row.upper}]")
+        ankle = default_module_params("ankle", 0, chain.name)
+        net = ankle.kp + ankle.passive_k
+        lines.append(
+            f"{body:9s} ranges: {'all inside' if not outside else '; '.join(outside)};"
+            f" ankle net servo stiffness (kp + passive) = {net:.3f} m g h"
+            f" ({'above' if net > 1 else 'NOT above'} m g h)"
+        )
+    return lines
+
+
+def _edge_values(p: object) -> dict[str, float]:
+    from declab.dec.params import ESTIMATES, ModuleParams
+    from declab.units import to_deg
+
+    assert isinstance(p, ModuleParams)
+    out = {
+        "kp_mgh": p.kp,
+        "kd_mgh": p.kd,
+        "ki_mgh": p.ki,
+        "passive_k_mgh": p.passive_k,
+        "passive_d_mgh": p.passive_d,
+        "servo_delay_ms": p.servo_delay * 1e3,
+    }
+    for name in (*ESTIMATES, "vision"):
+        e = getattr(p, name)
+        if name != "vision" and not e.enabled:
+            continue
+        out[f"{name}.gain"] = e.gain
+        out[f"{name}.threshold"] = float(to_deg(e.threshold))
+        out[f"{name}.delay_ms"] = e.delay * 1e3
+    return out
+
+
+def fit(body: str, budget: int, workers: int, starts: int) -> None:
+    """Joint EC + EO identification of ``body``'s parameters; prints the result."""
+    from declab.identification import freiburg_conditions, identify, validate
+    from declab.identification.report import summary_table, write_identification
+    from declab.identification.validate import tilt_amplitudes, translation
+
+    spec = load_spec(ROOT / "experiments" / f"prts_tilt_{body}_1deg.toml")
+    conditions = freiburg_conditions(spec)
+
+    def progress(p: object) -> None:
+        n, total, best = p.evaluation, p.budget, p.best_score  # type: ignore[attr-defined]
+        if n % 10 == 0 or n == total:
+            print(f"  {n:4d}/{total} points, best mean distance {best:.3f}", flush=True)
+
+    result = identify(
+        conditions,
+        FIT_PARAMETERS[body],
+        max_evaluations=budget,
+        workers=workers,
+        starts=starts,
+        cycles=6,
+        progress=progress,
+    )
+    ec = result.specs["ec_1deg"]
+    checks = {**tilt_amplitudes(ec), **translation(ec)}
+    rows = validate(checks, {"tilt_1deg_ec": conditions[0].reference})
+    files = write_identification(
+        result, conditions, ROOT / "storage" / "fits", f"human_{body}", rows
+    )
+    print(summary_table(result, rows))
+    modules = result.specs["ec_1deg"].controller.model_dump(mode="json", exclude_none=True)
+    print(json.dumps(modules["modules"], indent=1))
+    print("report:", files["json"])
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--bodies", default="dip,humanoid", help="comma-separated")
+    parser.add_argument("--fit", default=None, metavar="BODY", help="identify this body's set")
+    parser.add_argument("--budget", type=int, default=900, help="fit: parameter points")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--starts", type=int, default=3)
+    args = parser.parse_args()
+    if args.fit:
+        started = time.perf_counter()
+        fit(args.fit, args.budget, args.workers, args.starts)
+        print(f"fit wall time {time.perf_counter() - started:.0f} s")
+        return 0
+    bodies = args.bodies.split(",")
+    print(f"{'body':9s} {'vision':7s} {'segment':8s} {'score':>7s} {'target':>7s}  met")
+    for row in score_presets(bodies):
+        if "scores" not in row:
+            print(f"{row['body']:9s} {row['vision']:7s} {row['outcome']}")
+            continue
+        for seg, value in row["scores"].items():  # type: ignore[attr-defined]
+            target = TARGETS[(str(row["vision"]), seg)]
+            met = "yes" if value <= target else "no"
+            print(f"{row['body']:9s} {row['vision']:7s} {seg:8s} {value:7.3f} {target:7.2f}  {met}")
+    for line in parameter_check(bodies):
+        print(line)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

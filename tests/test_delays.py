@@ -1,0 +1,106 @@
+"""The delay of every path from a sensor to the joint torque, by impulse response.
+
+One impulse in one sensor channel (through the noise vector, which the step
+adds to the sensors) at control step ``K0``; the first step at which a torque
+part differs from an impulse-free twin run is ``K0 + delay / dt``. The table
+in docs/physiology.md lists these paths; each is checked here with distinct
+delays so that no path can hide behind another.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from declab.body import dip
+from declab.dec.chain import DecChain
+from declab.dec.layout import (
+    NNOISE0,
+    NOISE_ANGLE,
+    NOISE_AX,
+    NOISE_GYRO,
+    NSENS0,
+    R_ACCEL,
+    R_CONTACT,
+    R_GRAVITY,
+    R_SERVO,
+    R_TILT,
+    SENS_AZ,
+    SENS_QW,
+)
+from declab.units import GRAVITY
+
+DT = 0.001
+K0 = 20
+STEPS = 300
+#: Distinct delays (s) per path, so each path's first response is its own.
+DELAYS = {
+    "servo": 0.050,
+    "tilt": 0.180,
+    "gravity": 0.170,
+    "acceleration": 0.160,
+    "contact": 0.150,
+    "vision": 0.140,
+}
+UNITY = {"enabled": True, "gain": 1.0, "threshold": 0.0, "lowpass": 0.0}
+
+
+def _controller(vision: bool, tilt_on: bool = True) -> DecChain:
+    est = {
+        name: {**UNITY, "delay": DELAYS[name]}
+        for name in ("tilt", "gravity", "acceleration", "contact")
+    }
+    if not tilt_on:
+        est["tilt"] = {**est["tilt"], "enabled": False}
+    module = {
+        **est,
+        "servo_delay": DELAYS["servo"],
+        "vision": {**UNITY, "gain": 0.5, "delay": DELAYS["vision"]},
+    }
+    return DecChain(dip(), {j: dict(module) for j in ("ankle", "hip")}, dt=DT, vision=vision)
+
+
+def _first_response(ctl: DecChain, channel: int, part: int, module: int) -> int:
+    """First step at which ``R[module, part]`` reacts to an impulse in ``channel``."""
+    n = ctl.n
+    sens = np.zeros(NSENS0 + 3 * n)
+    sens[SENS_QW] = 1.0  # upright head
+    sens[SENS_AZ] = GRAVITY  # the accelerometer at rest reads +g
+    zero_sp = np.zeros(n)
+    out = []
+    for impulse in (0.0, 1e-3):
+        ctl.reset()
+        trace = np.empty(STEPS)
+        for k in range(STEPS):
+            noise = np.zeros(ctl.noise_size)
+            if k == K0:
+                noise[channel] = impulse
+            ctl.step(k, sens, noise, zero_sp, zero_sp)
+            trace[k] = ctl.arrays.R[module, part]
+        out.append(trace)
+    moved = np.nonzero(np.abs(out[1] - out[0]) > 1e-15)[0]
+    assert moved.size, "the impulse never reached this torque part"
+    return int(moved[0])
+
+
+@pytest.mark.parametrize(
+    ("channel", "part", "path", "vision", "tilt_on"),
+    [
+        (NNOISE0 + 0, R_SERVO, "servo", False, True),  # ankle joint angle -> servo P
+        (NOISE_GYRO, R_TILT, "tilt", False, True),  # canal velocity -> tilt estimate
+        (NNOISE0 + 1, R_GRAVITY, "gravity", False, True),  # hip angle -> COM -> gravity
+        (NOISE_AX, R_ACCEL, "acceleration", False, True),  # otolith -> acceleration
+        (NNOISE0 + 4, R_CONTACT, "contact", False, True),  # ankle torque -> contact
+        (NOISE_ANGLE, R_TILT, "vision", True, False),  # head angle -> visual reference
+    ],
+)
+def test_path_delay(channel: int, part: int, path: str, vision: bool, tilt_on: bool) -> None:
+    ctl = _controller(vision, tilt_on)
+    assert _first_response(ctl, channel, part, module=0) == K0 + round(DELAYS[path] / DT)
+
+
+def test_vision_closed_ignores_the_visual_path() -> None:
+    """Eyes closed: a head-angle impulse never reaches the tilt part through vision."""
+    ctl = _controller(vision=False, tilt_on=False)
+    with pytest.raises(AssertionError, match="never reached"):
+        _first_response(ctl, NOISE_ANGLE, R_TILT, module=0)
