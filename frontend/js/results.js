@@ -281,7 +281,10 @@ export class ResultsView {
     const runId = this.runId;
     let ref, frf;
     try {
-      [ref, frf] = await Promise.all([get("/ui/reference-frf"), get(`/api/runs/${runId}/frf`)]);
+      frf = await get(`/api/runs/${runId}/frf`);
+      // The human reference of the run's own vision condition (eyes closed or open).
+      const vision = (frf.human_likeness && frf.human_likeness.vision) || "closed";
+      ref = await get(`/ui/reference-frf?vision=${encodeURIComponent(vision)}`);
     } catch (err) {
       box.replaceChildren(h("p", { class: "error" }, err.message));
       return;

@@ -558,6 +558,7 @@ def _analyse(
         notes.append(f"no PRTS FRF: {exc}")
     report["frf"] = [_frf_entry(item) for item in frfs]
     report["human_likeness"] = _score(frfs, stimuli, _reference(reference, trial), notes)
+    report["human_likeness"]["vision"] = trial_vision(trial)
     report["sinusoid"] = _sinusoids(trial, stimuli, segs, notes)
     report["transient"] = _transients(t, stimuli, segs, notes)
     report["push"] = _pushes(t, stimuli, segs, notes)

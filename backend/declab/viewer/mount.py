@@ -82,17 +82,17 @@ def mount_frontend(
             raise HTTPException(422, exc.errors(include_url=False)) from None
 
     @app.get("/ui/reference-frf", include_in_schema=False)
-    def ui_reference_frf() -> dict[str, Any]:
-        from declab.analysis import FREIBURG_REFERENCE_NAME, load_reference
+    def ui_reference_frf(vision: Literal["closed", "open"] = "closed") -> dict[str, Any]:
+        from declab.analysis.reference import FREIBURG_REFERENCES, load_reference
 
         segments = {}
-        for segment, ref in load_reference().items():
+        for segment, ref in load_reference(vision=vision).items():
             segments[segment] = {
                 "frequency_hz": _finite_list(ref.frequencies),
                 "gain": _finite_list(ref.gain),
                 "phase_deg": _finite_list(ref.phase_deg),
             }
-        return {"name": FREIBURG_REFERENCE_NAME, "segments": segments}
+        return {"name": FREIBURG_REFERENCES[vision][1], "vision": vision, "segments": segments}
 
     index = root / "index.html"
 
