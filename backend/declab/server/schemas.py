@@ -178,6 +178,7 @@ class RunPublic(BaseModel):
     path: str
     checksum: str | None = Field(None, description="sha256:<hex> of the run file as written")
     file_bytes: int | None = None
+    notes: str = Field("", description="free text written after the run (PATCH /api/runs/{id})")
 
     @classmethod
     def of(cls, record: RunRecord) -> RunPublic:
@@ -202,6 +203,7 @@ class RunPublic(BaseModel):
             path=record.path,
             checksum=record.checksum,
             file_bytes=record.file_bytes,
+            notes=record.notes,
         )
 
 

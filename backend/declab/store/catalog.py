@@ -1,11 +1,12 @@
 """The run catalog: one SQLite row per run, searchable by tag, protocol, outcome,
-owner, sweep, parameter ranges and metric ranges.
+owner, sweep, parameter ranges, metric ranges and text (name, tags, notes).
 
 Each row keeps the spec flattened to dotted keys (``params``, a JSON object),
 the tags (a JSON list) and the summary metrics (a JSON object); filters use
 SQLite's JSON functions, so any spec field is filterable without a schema
 change. Inserts are upserts keyed by run id: recording the same run twice (a
-job re-run after a crash) leaves one row.
+job re-run after a crash) leaves one row (and keeps its notes). Tags and notes
+stay editable after the run is stored (:meth:`RunCatalog.annotate`).
 """
 
 from __future__ import annotations
@@ -24,12 +25,17 @@ from declab.store.sqlite import Database
 
 __all__ = [
     "CATALOG_SCHEMA",
+    "MAX_NOTES_LENGTH",
+    "MAX_TAGS",
+    "MAX_TAG_LENGTH",
     "DamagedRowError",
     "Filter",
     "RowError",
     "RunCatalog",
     "RunQuery",
     "RunRecord",
+    "check_notes",
+    "check_tags",
     "parse_filter",
 ]
 
@@ -62,8 +68,20 @@ CREATE INDEX IF NOT EXISTS runs_sweep ON runs (sweep_id);
 """
 
 #: Columns added after the first release, added to an older database by
-#: :meth:`RunCatalog.create_schema`: the run file's checksum and size.
-_ADDED_COLUMNS: tuple[tuple[str, str], ...] = (("checksum", "TEXT"), ("file_bytes", "INTEGER"))
+#: :meth:`RunCatalog.create_schema`: the run file's checksum and size, and the
+#: free-text notes written after the run (empty for older rows).
+_ADDED_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("checksum", "TEXT"),
+    ("file_bytes", "INTEGER"),
+    ("notes", "TEXT NOT NULL DEFAULT ''"),
+)
+
+#: Limits of the annotations editable after launch (the spec's own tag limits).
+MAX_TAGS = 32
+MAX_TAG_LENGTH = 64
+MAX_NOTES_LENGTH = 10_000
+#: Columns a re-recorded run (a job re-run after a crash) does not overwrite.
+_KEPT_ON_UPSERT = frozenset({"notes"})
 
 _COLUMNS = (
     "run_id",
@@ -87,6 +105,7 @@ _COLUMNS = (
     "metrics",
     "checksum",
     "file_bytes",
+    "notes",
 )
 _JSON_COLUMNS = {"spec", "params", "tags", "metrics"}
 
@@ -161,6 +180,8 @@ class RunRecord:
     #: ``sha256:<hex>`` of the run file as written (``None`` for older runs).
     checksum: str | None = None
     file_bytes: int | None = None
+    #: Free text written after the run (:meth:`RunCatalog.annotate`).
+    notes: str = ""
 
     def as_row(self) -> dict[str, Any]:
         """The row to insert (JSON columns encoded)."""
@@ -220,6 +241,7 @@ _TYPES: dict[str, type | tuple[type, ...]] = {
     "params": dict,
     "tags": list,
     "metrics": dict,
+    "notes": str,
 }
 
 
@@ -240,6 +262,8 @@ class RunQuery:
     owner: str | None = None
     name: str | None = None
     sweep_id: str | None = None
+    #: Text found (case-insensitively) in the name, a tag or the notes.
+    text: str | None = None
     where: Sequence[Filter] = ()
     metrics: Sequence[Filter] = ()
     limit: int = 100
@@ -272,7 +296,9 @@ class RunCatalog:
         row = record.as_row()
         names = ", ".join(row)
         marks = ", ".join(f":{n}" for n in row)
-        updates = ", ".join(f"{n} = excluded.{n}" for n in row if n != "run_id")
+        updates = ", ".join(
+            f"{n} = excluded.{n}" for n in row if n != "run_id" and n not in _KEPT_ON_UPSERT
+        )
         sql = (
             f"INSERT INTO runs ({names}) VALUES ({marks}) "
             f"ON CONFLICT(run_id) DO UPDATE SET {updates}"
@@ -302,6 +328,37 @@ class RunCatalog:
                 f"SELECT * FROM runs WHERE run_id IN ({marks})", tuple(run_ids)
             ).fetchall()
         return {row["run_id"]: RunRecord.from_row(row) for row in rows}
+
+    def annotate(
+        self, run_id: str, *, tags: Sequence[str] | None = None, notes: str | None = None
+    ) -> RunRecord | None:
+        """Replace a run's tags and/or notes (``None``: leave as is); the updated
+        row, or ``None`` if there is no such run.
+
+        Raises ValueError naming the field and its limits (at most
+        :data:`MAX_TAGS` tags of 1 to :data:`MAX_TAG_LENGTH` characters, notes
+        of at most :data:`MAX_NOTES_LENGTH` characters). Repeated tags are
+        kept once, in their first position.
+        """
+        validate_run_id(run_id)
+        sets: list[str] = []
+        args: list[Any] = []
+        if tags is not None:
+            clean = check_tags(tags)
+            sets.append("tags = ?")
+            args.append(json.dumps(clean))
+        if notes is not None:
+            sets.append("notes = ?")
+            args.append(check_notes(notes))
+        with self.db.session() as conn:
+            if sets:
+                cur = conn.execute(
+                    f"UPDATE runs SET {', '.join(sets)} WHERE run_id = ?", [*args, run_id]
+                )
+                if cur.rowcount == 0:
+                    return None
+            row = conn.execute("SELECT * FROM runs WHERE run_id = ?", (run_id,)).fetchone()
+        return None if row is None else RunRecord.from_row(row)
 
     def delete(self, run_id: str) -> bool:
         """Remove a row; ``False`` if there was none."""
@@ -354,6 +411,29 @@ class RunCatalog:
             return int(conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0])
 
 
+def check_tags(tags: Sequence[str]) -> list[str]:
+    """The tags, each kept once; ValueError naming the limits if they break them."""
+    if isinstance(tags, str) or len(tags) > MAX_TAGS:
+        raise ValueError(f"tags: at most {MAX_TAGS} tags are allowed")
+    clean: list[str] = []
+    for i, tag in enumerate(tags):
+        if not isinstance(tag, str) or not 1 <= len(tag.strip()) <= MAX_TAG_LENGTH:
+            raise ValueError(f"tags[{i}]: a tag is 1 to {MAX_TAG_LENGTH} characters of text")
+        if tag.strip() not in clean:
+            clean.append(tag.strip())
+    return clean
+
+
+def check_notes(notes: str) -> str:
+    """The notes; ValueError naming the limit if they are too long."""
+    if not isinstance(notes, str) or len(notes) > MAX_NOTES_LENGTH:
+        raise ValueError(f"notes: at most {MAX_NOTES_LENGTH} characters of text")
+    return notes
+
+
+_ASCII_LOWER = str.maketrans("ABCDEFGHIJKLMNOPQRSTUVWXYZ", "abcdefghijklmnopqrstuvwxyz")
+
+
 def _where(query: RunQuery) -> tuple[list[str], list[Any]]:
     clauses: list[str] = []
     args: list[Any] = []
@@ -365,6 +445,14 @@ def _where(query: RunQuery) -> tuple[list[str], list[Any]]:
     for tag in query.tags:
         clauses.append("EXISTS (SELECT 1 FROM json_each(runs.tags) WHERE json_each.value = ?)")
         args.append(tag)
+    if query.text:
+        # instr, not LIKE: the text is matched literally (no % or _ wildcards)
+        needle = query.text.translate(_ASCII_LOWER)  # SQLite's lower() folds ASCII only
+        clauses.append(
+            "(instr(lower(name), ?) > 0 OR instr(lower(notes), ?) > 0 OR EXISTS "
+            "(SELECT 1 FROM json_each(runs.tags) WHERE instr(lower(json_each.value), ?) > 0))"
+        )
+        args.extend([needle, needle, needle])
     for column, filters in (("params", query.where), ("metrics", query.metrics)):
         for f in filters:
             # The key matched a strict pattern (no quotes); it is bound, not spliced.

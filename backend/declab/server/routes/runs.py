@@ -7,7 +7,7 @@ from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, HTTPException, Path, Query, Response, status
 from fastapi.responses import StreamingResponse
-from pydantic import ValidationError
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 
 from declab.server.deps import (
     CurrentUser,
@@ -32,12 +32,20 @@ from declab.server.schemas import (
 from declab.server.traces import csv_chunks, decimate, json_trace_chunks, unknown
 from declab.server.validation import strict_validate
 from declab.spec import ExperimentSpec
-from declab.store.catalog import Filter, RunQuery, RunRecord, parse_filter
+from declab.store.catalog import (
+    MAX_NOTES_LENGTH,
+    MAX_TAG_LENGTH,
+    MAX_TAGS,
+    Filter,
+    RunQuery,
+    RunRecord,
+    parse_filter,
+)
 from declab.store.ids import RUN_ID_PATTERN
 from declab.store.runs import DamagedRunError, StoreError
 from declab.trial_io import write_parquet
 
-__all__ = ["check_limits", "router"]
+__all__ = ["RunAnnotations", "check_limits", "router"]
 
 router = APIRouter(tags=["runs"], responses=error_responses(401, 404, 429, 500))
 
@@ -104,6 +112,14 @@ def search_runs(
     owner: Annotated[str | None, Query(max_length=64)] = None,
     name: Annotated[str | None, Query(max_length=80)] = None,
     sweep_id: Annotated[str | None, Query(max_length=64)] = None,
+    q: Annotated[
+        str | None,
+        Query(
+            min_length=1,
+            max_length=200,
+            description="text in the run's name, a tag or its notes (case-insensitive)",
+        ),
+    ] = None,
     where: Annotated[
         list[str] | None,
         Query(
@@ -126,6 +142,7 @@ def search_runs(
         owner=owner,
         name=name,
         sweep_id=sweep_id,
+        text=q,
         where=_filters(where, "where"),
         metrics=_filters(metric, "metric"),
         limit=limit,
@@ -287,6 +304,56 @@ def _parquet(lab: Lab, record: RunRecord, selected: list[str] | None) -> Respons
     sink = io.BytesIO()
     write_parquet(table, sink)
     return Response(sink.getvalue(), media_type=media, headers=headers)
+
+
+def _not_blank(tag: str) -> str:
+    if not tag.strip():
+        raise ValueError("a tag needs a character other than spaces")
+    return tag.strip()
+
+
+Tag = Annotated[str, Field(min_length=1, max_length=MAX_TAG_LENGTH), AfterValidator(_not_blank)]
+
+
+class RunAnnotations(BaseModel):
+    """What can change after a run is stored: its tags and notes (either or both)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    tags: list[Tag] | None = Field(
+        None,
+        max_length=MAX_TAGS,
+        description=f"replace the tags: at most {MAX_TAGS}, each 1 to {MAX_TAG_LENGTH} characters",
+    )
+    notes: str | None = Field(
+        None,
+        max_length=MAX_NOTES_LENGTH,
+        description=f"replace the notes: free text of at most {MAX_NOTES_LENGTH} characters",
+    )
+
+
+@router.patch(
+    "/runs/{run_id}", response_model=RunPublic, responses=error_responses(400, 403, 413, 422)
+)
+def annotate_run(
+    run_id: RunIdPath,
+    annotations: RunAnnotations,
+    raw: RawBody,
+    lab: LabDep,
+    principal: CurrentUser,
+) -> RunPublic:
+    """Edit a run's tags and/or notes (its owner or an admin); answers the updated row.
+
+    Both are searchable: ``tag=`` finds a tag, ``q=`` finds text in the name,
+    the tags or the notes.
+    """
+    strict_validate(RunAnnotations, raw)
+    record = _record(lab, run_id)
+    forbid_unless_owner(principal, record.owner, f"run {run_id}")
+    updated = lab.catalog.annotate(run_id, tags=annotations.tags, notes=annotations.notes)
+    if updated is None:  # deleted in between
+        raise not_found(f"run {run_id}")
+    return RunPublic.of(updated)
 
 
 @router.delete("/runs/{run_id}", status_code=status.HTTP_204_NO_CONTENT)
