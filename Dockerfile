@@ -17,6 +17,7 @@ RUN useradd --create-home --uid 10001 declab
 
 WORKDIR /app
 COPY pyproject.toml README.md ./
+COPY requirements ./requirements
 COPY backend ./backend
 COPY experiments ./experiments
 COPY frontend ./frontend
