@@ -30,6 +30,7 @@ from typing import Any
 from declab.server.jobs import Job, JobQueue
 from declab.server.worker import JobFunction, JobResult, JobTask, execute_job, worker_init
 from declab.store.catalog import RunCatalog
+from declab.store.runs import Precision
 
 __all__ = ["Dispatcher", "ExecutorBackend", "dask_backend", "local_backend"]
 
@@ -116,6 +117,7 @@ class Dispatcher:
         *,
         db_path: str,
         store_uri: str,
+        store_precision: Precision = "exact",
         job_function: JobFunction = execute_job,
         poll_interval_s: float = 0.2,
         retry_delay_s: float = 30.0,
@@ -125,6 +127,7 @@ class Dispatcher:
         self.backend = backend
         self.db_path = db_path
         self.store_uri = store_uri
+        self.store_precision: Precision = store_precision
         self.job_function = job_function
         self.poll_interval_s = poll_interval_s
         self.retry_delay_s = retry_delay_s
@@ -205,6 +208,7 @@ class Dispatcher:
             db_path=self.db_path,
             store_uri=self.store_uri,
             sweep_id=job.sweep_id,
+            store_precision=self.store_precision,
         )
         try:
             future = self._executor.submit(self.job_function, task)

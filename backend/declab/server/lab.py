@@ -70,7 +70,7 @@ class Lab:
         keys = ApiKeys(db)
         for part in (queue, catalog, keys):
             part.create_schema()
-        store = RunStore(settings.resolved_store_uri)
+        store = RunStore(settings.resolved_store_uri, precision=settings.store_precision)
         lab = cls(
             settings=settings,
             db=db,
@@ -90,6 +90,7 @@ class Lab:
                     chosen,
                     db_path=str(settings.db_path),
                     store_uri=settings.resolved_store_uri,
+                    store_precision=settings.store_precision,
                     job_function=job_function,
                     retry_delay_s=settings.disk_full_retry_s,
                 )

@@ -131,6 +131,12 @@ class Settings(BaseSettings):
         description="a job whose run file could not be written (disk full) runs again "
         "after this many seconds, without using up an attempt",
     )
+    store_precision: Literal["compact", "exact"] = Field(
+        default="compact",
+        description="compact: float columns (all but time) on a grid below each column's "
+        "peak, stored as float32, error < peak * 2**-17 (a 50 s four-link run: about "
+        "2.5 MB instead of 15 MB); exact: float64 bit for bit",
+    )
     host: str = "127.0.0.1"
     port: int = Field(default=8000, ge=0, le=65_535)
     auth: Literal["auto", "on", "off"] = Field(

@@ -36,7 +36,7 @@ from declab.server.jobs import JobQueue
 from declab.spec import ExperimentSpec
 from declab.store.catalog import RunRecord
 from declab.store.flatten import flatten
-from declab.store.runs import RunStore
+from declab.store.runs import Precision, RunStore
 from declab.store.sqlite import Database
 from declab.trial import Trial
 from declab.version import __version__
@@ -78,6 +78,8 @@ class JobTask:
     db_path: str
     store_uri: str
     sweep_id: str | None = None
+    #: How the run file stores float columns (:mod:`declab.store.runs`).
+    store_precision: Precision = "exact"
 
 
 @dataclass(frozen=True)
@@ -100,7 +102,7 @@ JobFunction = Callable[[JobTask], JobResult]
 
 # ----------------------------------------------------------- process state
 _connections: dict[str, sqlite3.Connection] = {}
-_stores: dict[str, RunStore] = {}
+_stores: dict[tuple[str, str], RunStore] = {}
 
 
 def _connection(db_path: str) -> sqlite3.Connection:
@@ -111,11 +113,11 @@ def _connection(db_path: str) -> sqlite3.Connection:
     return conn
 
 
-def _store(uri: str) -> RunStore:
-    store = _stores.get(uri)
+def _store(uri: str, precision: Precision = "exact") -> RunStore:
+    store = _stores.get((uri, precision))
     if store is None:
-        store = RunStore(uri)
-        _stores[uri] = store
+        store = RunStore(uri, precision=precision)
+        _stores[(uri, precision)] = store
     return store
 
 
@@ -320,7 +322,9 @@ def _record(task: JobTask, spec: ExperimentSpec, trial: Trial) -> RunRecord:
         "trial": trial_metadata,
         "analysis": analysis,
     }
-    stored = _store(task.store_uri).write_checked(task.run_id, spec.protocol, data, file_metadata)
+    stored = _store(task.store_uri, task.store_precision).write_checked(
+        task.run_id, spec.protocol, data, file_metadata
+    )
     return RunRecord(
         run_id=task.run_id,
         job_id=task.job_id,

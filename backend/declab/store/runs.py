@@ -15,20 +15,35 @@ temporary file in the same directory, fsynced and moved into place with
 lists and :meth:`RunStore.remove_partial_files` deletes at start-up. On object
 stores (``s3://...``) the file is serialised in memory and uploaded in one
 request, which the store makes visible only once complete.
+
+Precision. A store opened with ``precision="compact"`` (the lab server's
+default, :attr:`declab.server.settings.Settings.store_precision`) keeps every
+float column except ``time`` on a power-of-two grid below the column's own peak
+and stores it as float32 (:func:`compact_frame`): each stored value differs
+from the simulated one by at most ``step / 2 < peak * 2**-17`` (about 7.6e-6 of
+the column's largest magnitude; e.g. 4e-7 rad for a 0.05 rad sway, 3e-4 N m
+for a 37 N m ankle torque), NaN and infinities are kept, and a column that is
+already exact in float32 (zeros, constants) is stored exactly. ``time`` and
+every non-float column are bit-exact. The grid step of each column is in the
+file's metadata (``declab.precision``); readers of the store get float64 back.
+A 50 s four-link run takes about 2.5 MB instead of 15 MB (benchmarks/README.md).
+``precision="exact"`` stores float64 bit for bit.
 """
 
 from __future__ import annotations
 
 import contextlib
 import hashlib
+import math
 import os
 import re
 import tempfile
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
+import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.fs as pafs
@@ -39,19 +54,40 @@ from declab.trial_io import (
     METADATA_PREFIX,
     TMP_SUFFIX,
     decode_metadata,
+    parquet_options,
     trial_table,
-    write_parquet,
 )
 
 __all__ = [
     "FILE_MODE",
     "METADATA_PREFIX",
+    "PRECISION_BITS",
     "DamagedRunError",
+    "Precision",
     "RunStore",
     "StoreError",
     "StoredFile",
+    "compact_frame",
     "file_checksum",
 ]
+
+#: ``"compact"``: float columns on a grid below their peak, as float32 (see the
+#: module docstring); ``"exact"``: float64 bit for bit.
+Precision = Literal["compact", "exact"]
+
+#: A compact column's grid step is ``2**(ceil(log2(peak)) - PRECISION_BITS)``:
+#: at most ``2**PRECISION_BITS`` steps of it fit below the peak, so every value
+#: is exact in float32 (24-bit significand) and the error is under ``peak * 2**-17``.
+PRECISION_BITS = 17
+
+#: zstd level of run files: 5 writes a 50 s four-link compact run in about 60 ms
+#: at 2.5 MB (the library default, 1: 30 ms, 2.8 MB; 9: 100 ms, 2.45 MB).
+ZSTD_LEVEL = 5
+
+#: Columns kept bit-exact whatever the precision.
+_EXACT_COLUMNS = frozenset({"time"})
+#: Peaks below this stay float64 (their grid would leave float32's normal range).
+_SMALLEST_PEAK = 2.0**-100
 
 #: Run files are readable by the group (a lab's analysts), writable by the server only.
 FILE_MODE = 0o640
@@ -94,8 +130,19 @@ _READ_ERRORS = (OSError, pa.ArrowException, ValueError)
 class RunStore:
     """Run files on a pyarrow file system (local path or a URI such as ``s3://b/p``)."""
 
-    def __init__(self, uri: str | Path, filesystem: pafs.FileSystem | None = None) -> None:
-        """``uri``: a local path or a pyarrow URI; with ``filesystem``, a path on it."""
+    def __init__(
+        self,
+        uri: str | Path,
+        filesystem: pafs.FileSystem | None = None,
+        *,
+        precision: Precision = "exact",
+    ) -> None:
+        """``uri``: a local path or a pyarrow URI; with ``filesystem``, a path on it.
+        ``precision``: how float columns are written (module docstring); reading
+        is the same for both."""
+        if precision not in ("compact", "exact"):
+            raise ValueError(f"precision = {precision!r} is invalid: allowed 'compact', 'exact'")
+        self.precision: Precision = precision
         text = str(uri)
         if filesystem is not None:
             fs, root = filesystem, text
@@ -154,9 +201,12 @@ class RunStore:
         leaves nothing behind.
         """
         relative = self.relative_path(run_id, protocol)
+        if self.precision == "compact":
+            data, steps = compact_frame(data)
+            metadata = {**metadata, "precision": {"bits": PRECISION_BITS, "step": steps}}
         table = _to_table(run_id, data, metadata)
         sink = pa.BufferOutputStream()
-        write_parquet(table, sink)
+        pq.write_table(table, sink, **parquet_options(table), compression_level=ZSTD_LEVEL)
         payload = sink.getvalue()
         checksum = file_checksum(memoryview(payload))
         final = self._full(relative)
@@ -193,7 +243,7 @@ class RunStore:
         except _READ_ERRORS as exc:
             raise self._damaged_or_missing(relative, exc) from exc
         keep = [c for c in table.column_names if c not in _RESERVED_COLUMNS]
-        return table.select(keep)
+        return _widen(table.select(keep))
 
     def read_frame(
         self,
@@ -321,6 +371,49 @@ class RunStore:
         for info in self.fs.get_file_info(selector):
             if info.type == pafs.FileType.File:
                 yield info
+
+
+def compact_frame(data: pd.DataFrame) -> tuple[pd.DataFrame, dict[str, float]]:
+    """``data`` with its float columns on their compact grids, as float32.
+
+    Returns the new frame and each column's grid step (0.0: stored exactly).
+    ``time`` and non-float columns are untouched. Per column: ``peak`` is the
+    largest finite magnitude, ``step = 2**(ceil(log2(peak)) - PRECISION_BITS)``
+    and the stored value is ``round(x / step) * step`` (exact in float32, so
+    ``|stored - x| <= step / 2 < peak * 2**-17``).
+    """
+    out: dict[str, Any] = {}
+    steps: dict[str, float] = {}
+    for name in data.columns:
+        column = data[name]
+        if name in _EXACT_COLUMNS or not pd.api.types.is_float_dtype(column.dtype):
+            out[name] = column
+            continue
+        x = column.to_numpy(dtype=np.float64)
+        single = x.astype(np.float32)
+        if np.array_equal(single.astype(np.float64), x, equal_nan=True):
+            out[name], steps[name] = single, 0.0  # exact in float32 already
+            continue
+        finite = np.abs(x[np.isfinite(x)])
+        peak = float(finite.max()) if finite.size else 0.0
+        if peak < _SMALLEST_PEAK:
+            out[name] = column
+            continue
+        step = 2.0 ** (math.ceil(math.log2(peak)) - PRECISION_BITS)
+        out[name] = (np.round(x / step) * step).astype(np.float32)
+        steps[name] = step
+    return pd.DataFrame(out, index=data.index, copy=False), steps
+
+
+def _widen(table: pa.Table) -> pa.Table:
+    """float32 columns (a compact run) as float64 (their exact values)."""
+    if not any(pa.types.is_float32(f.type) for f in table.schema):
+        return table
+    schema = pa.schema(
+        [f.with_type(pa.float64()) if pa.types.is_float32(f.type) else f for f in table.schema],
+        metadata=table.schema.metadata,
+    )
+    return table.cast(schema)
 
 
 def _write_bytes_atomic(payload: pa.Buffer, path: str) -> None:
