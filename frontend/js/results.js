@@ -6,6 +6,7 @@ import { download, get, saveBlob } from "./api.js";
 import { seriesColor } from "./colors.js";
 import { fmt, h, timeAgo, toast } from "./dom.js";
 import { bodePlots, TracePlot } from "./plots.js";
+import { annotationPanel } from "./runs.js";
 import { columnUnit, metricDisplay } from "./units.js";
 
 /** Samples fetched per trace group (60 s at 1 kHz -> every 4th sample). */
@@ -152,7 +153,7 @@ export class ResultsView {
       "header",
       { class: "run-header card" },
       h("div", {}, h("h2", { id: "run-title" }, r.name, " ", outcome), h("p", { class: "hint" }, `${r.protocol} · ${fmt(r.duration_s)} s · seed ${r.seed} · ${timeAgo(r.created_at)} · `, h("code", {}, r.run_id))),
-      h("div", { class: "tags" }, r.tags.map((t) => h("span", { class: "tag" }, t))),
+      annotationPanel(r),
       h(
         "div",
         { class: "actions" },

@@ -1,22 +1,31 @@
-// The run table: search the catalog by tag, protocol, name, outcome, parameter
-// and metric (GET /api/runs); sort by any column; choose metric and parameter
-// columns; group by sweep or tag; open a run, tick runs to compare, open a
+// The run table: search the catalog by text (name, tags, notes), tag, protocol,
+// name, outcome, parameter and metric (GET /api/runs); sort by any column;
+// choose metric and parameter columns; group by sweep or tag; open a run, tick
+// runs to compare, edit a run's tags and notes (PATCH /api/runs/{id}), open a
 // sweep's comparison or its parallel-coordinates view. The search, the sort,
 // the columns and the grouping are all in the address (/runs?tag=…&sort=…).
 
-import { get } from "./api.js";
+import { get, request } from "./api.js";
 import { OUTCOME_COLORS } from "./colors.js";
 import { $, fmt, h, timeAgo } from "./dom.js";
 import { metricDisplay } from "./units.js";
 
 const PAGE = 200;
-const QUERY_FIELDS = ["tag", "protocol", "outcome", "name", "where", "metric"];
+const QUERY_FIELDS = ["q", "tag", "protocol", "outcome", "name", "where", "metric"];
+/** How a search field holds several values: tags by commas, filters by semicolons. */
+const SEPARATORS = { tag: /[,;]/, where: /;/, metric: /;/ };
+const splitField = (name, text) => (SEPARATORS[name] ? String(text || "").split(SEPARATORS[name]) : [String(text || "")]).map((s) => s.trim()).filter(Boolean);
+/** The server's limits on annotations (PATCH /api/runs/{id}). */
+export const MAX_TAGS = 32;
+export const MAX_TAG_LENGTH = 64;
+export const MAX_NOTES_LENGTH = 10000;
 const BASE_COLUMNS = [
   { key: "name", label: "name" },
   { key: "protocol", label: "protocol" },
   { key: "outcome", label: "outcome" },
   { key: "duration_s", label: "duration (s)", num: true },
   { key: "tags", label: "tags" },
+  { key: "notes", label: "notes" },
   { key: "created_at", label: "created", num: true },
 ];
 const DEFAULT_METRICS = ["com_angle_rms_rad"];
@@ -71,6 +80,8 @@ export class RunList {
     this.group = "none";
     this.items = [];
     this.parallelSweep = null;
+    this.editing = null;
+    addTextField(form);
     form.addEventListener("submit", (e) => {
       e.preventDefault();
       this.offset = 0;
@@ -82,7 +93,7 @@ export class RunList {
   fromQuery(q) {
     for (const name of QUERY_FIELDS) {
       const el = this.form.elements.namedItem(name);
-      if (el) el.value = q.getAll(name).join(name === "where" || name === "metric" ? "; " : ", ");
+      if (el) el.value = q.getAll(name).join(name === "where" || name === "metric" ? "; " : name === "tag" ? ", " : " ");
     }
     const sort = q.get("sort");
     if (sort) this.sort = { key: sort.replace(/^-/, ""), dir: sort.startsWith("-") ? "desc" : "asc" };
@@ -97,7 +108,7 @@ export class RunList {
     const q = new URLSearchParams();
     const f = new FormData(this.form);
     for (const name of QUERY_FIELDS) {
-      for (const v of String(f.get(name) || "").split(name === "where" || name === "metric" ? /;/ : /[,;]/).map((s) => s.trim()).filter(Boolean)) q.append(name, v);
+      for (const v of splitField(name, f.get(name))) q.append(name, v);
     }
     if (this.sort.key !== "created_at" || this.sort.dir !== "desc") q.set("sort", `${this.sort.dir === "desc" ? "-" : ""}${this.sort.key}`);
     if (this.metricCols.join(",") !== DEFAULT_METRICS.join(",")) q.set("metrics", this.metricCols.join(","));
@@ -113,6 +124,7 @@ export class RunList {
     const f = new FormData(this.form);
     const split = (name, re = /[,;]/) => String(f.get(name) || "").split(re).map((s) => s.trim()).filter(Boolean);
     return {
+      q: String(f.get("q") || "").trim() || null,
       tag: split("tag"),
       protocol: f.get("protocol") || null,
       outcome: f.get("outcome") || null,
@@ -244,7 +256,7 @@ export class RunList {
     const body = [];
     for (const [name, runs] of this._groups(sorted)) {
       if (name !== null) body.push(this._groupRow(name, runs, cols.length + 2));
-      for (const r of runs) body.push(this._row(r, cols));
+      for (const r of runs) body.push(...[this._row(r, cols)].flat());
     }
     this.table.replaceChildren(h("thead", {}, head), h("tbody", {}, body));
   }
@@ -294,6 +306,7 @@ export class RunList {
       if (c.key === "outcome") return h("td", {}, h("span", { class: `badge badge-${r.outcome}` }, r.outcome));
       if (c.key === "duration_s") return h("td", { class: "num" }, fmt(r.duration_s));
       if (c.key === "tags") return h("td", {}, r.tags.map((t) => h("span", { class: "tag" }, t)));
+      if (c.key === "notes") return h("td", { class: "notes-cell", title: r.notes || null }, r.notes ? shorten(r.notes, 80) : "");
       if (c.key === "created_at") return h("td", { title: new Date(r.created_at * 1000).toLocaleString() }, timeAgo(r.created_at));
       if (c.metric) {
         const v = r.metrics?.[c.metric];
@@ -305,13 +318,49 @@ export class RunList {
       }
       return h("td", {}, String(r[c.key] ?? ""));
     };
-    return h(
+    const editing = this.editing === r.run_id;
+    const row = h(
       "tr",
       { "data-run": r.run_id },
       h("td", {}, box),
       cols.map(cell),
-      h("td", {}, h("button", { type: "button", class: "btn-small", onclick: () => this.onOpen(r.run_id) }, "Open")),
+      h(
+        "td",
+        { class: "row-actions" },
+        h("button", { type: "button", class: "btn-small", onclick: () => this.onOpen(r.run_id) }, "Open"),
+        " ",
+        h(
+          "button",
+          {
+            type: "button",
+            class: "btn-small btn-quiet",
+            "data-edit": r.run_id,
+            "aria-expanded": editing ? "true" : "false",
+            "aria-label": `Edit tags and notes of ${r.name} (${r.run_id.slice(4, 12)})`,
+            onclick: () => this._edit(editing ? null : r.run_id),
+          },
+          "Edit",
+        ),
+      ),
     );
+    if (!editing) return row;
+    const form = annotationForm(r, {
+      onSaved: (updated) => {
+        this.items = this.items.map((x) => (x.run_id === updated.run_id ? updated : x));
+        this._edit(null);
+      },
+      onCancel: () => this._edit(null),
+    });
+    return [row, h("tr", { class: "edit-row", "data-edit-row": r.run_id }, h("td", { colspan: cols.length + 2 }, form))];
+  }
+
+  /** Open the editor under a run's row (null: close it); focus follows. */
+  _edit(runId) {
+    const previous = this.editing;
+    this.editing = runId;
+    this.render();
+    const target = runId ? this.table.querySelector(`[data-edit-row="${runId}"] input`) : previous && this.table.querySelector(`[data-edit="${previous}"]`);
+    target?.focus();
   }
 
   _open(e, id) {
@@ -394,4 +443,127 @@ export function parallelSvg(runs, axes) {
   });
   svg.classList.add("parallel-svg");
   return svg;
+}
+
+/** The free-text search field (name, tags, notes), first in the search form. */
+function addTextField(form) {
+  if (form.elements.namedItem("q")) return;
+  form.prepend(
+    h(
+      "div",
+      { class: "field wide" },
+      h("label", { for: "q-text" }, "Text"),
+      h("input", { id: "q-text", name: "q", type: "search", maxlength: 200, placeholder: "in the name, a tag or the notes", "aria-describedby": "q-text-err" }),
+      h("p", { id: "q-text-err", class: "field-error", "data-error-for": "q", hidden: true }),
+    ),
+  );
+}
+
+function shorten(text, n) {
+  const line = text.replace(/\s+/g, " ").trim();
+  return line.length > n ? `${line.slice(0, n - 1)}…` : line;
+}
+
+/**
+ * Tags typed as "a, b; c": the list the server stores, or the first problem,
+ * naming the field and the allowed range. @returns {{tags?: string[], error?: string}}
+ */
+export function parseTags(text) {
+  const tags = [...new Set(String(text || "").split(/[,;]/).map((t) => t.trim()).filter(Boolean))];
+  if (tags.length > MAX_TAGS) return { error: `Tags: ${tags.length} tags given; at most ${MAX_TAGS} are allowed.` };
+  const long = tags.find((t) => t.length > MAX_TAG_LENGTH);
+  if (long) return { error: `Tags: "${shorten(long, 20)}" has ${long.length} characters; a tag is 1 to ${MAX_TAG_LENGTH} characters.` };
+  return { tags };
+}
+
+/** A 422's first error as "Field: message (allowed: …)". */
+function fieldMessage(err) {
+  const first = err.errors?.[0];
+  if (!first) return err.message;
+  const loc = (first.loc || []).filter((p) => p !== "body");
+  const name = loc[0] === "tags" ? (loc.length > 1 ? `Tag ${Number(loc[1]) + 1}` : "Tags") : loc[0] === "notes" ? "Notes" : loc.join(".");
+  return `${name}: ${first.msg}${first.allowed ? ` (allowed: ${first.allowed})` : ""}.`;
+}
+
+let formCount = 0;
+
+/**
+ * The editor of a run's tags and notes: saves with PATCH /api/runs/{id}.
+ * @param {object} run  a catalog row (run_id, name, tags, notes)
+ * @param {{onSaved:(run)=>void, onCancel:()=>void}} o
+ */
+export function annotationForm(run, { onSaved, onCancel }) {
+  const id = `ann-${++formCount}`;
+  const tags = h("input", { id: `${id}-tags`, name: "tags", value: run.tags.join(", "), "aria-describedby": `${id}-tags-hint ${id}-err` });
+  const notes = h("textarea", { id: `${id}-notes`, name: "notes", rows: 3, maxlength: MAX_NOTES_LENGTH, "aria-describedby": `${id}-notes-count ${id}-err` });
+  notes.value = run.notes || "";
+  const count = h("output", { id: `${id}-notes-count`, class: "hint", for: `${id}-notes` });
+  const showCount = () => (count.textContent = `${notes.value.length} / ${MAX_NOTES_LENGTH} characters`);
+  notes.addEventListener("input", showCount);
+  showCount();
+  const error = h("p", { id: `${id}-err`, class: "field-error", role: "alert", hidden: true });
+  const save = h("button", { type: "submit", class: "btn-small" }, "Save");
+  const fail = (text) => {
+    error.textContent = text;
+    error.hidden = false;
+  };
+  const form = h(
+    "form",
+    { class: "annotations-form", "aria-label": `Tags and notes of ${run.name}`, "data-run": run.run_id },
+    h("div", { class: "field" }, h("label", { for: tags.id }, "Tags"), tags, h("p", { id: `${id}-tags-hint`, class: "hint" }, `comma-separated; up to ${MAX_TAGS} tags of up to ${MAX_TAG_LENGTH} characters`)),
+    h("div", { class: "field wide" }, h("label", { for: notes.id }, "Notes"), notes, count),
+    error,
+    h("div", { class: "annotations-actions" }, save, " ", h("button", { type: "button", class: "btn-small btn-quiet", onclick: () => onCancel() }, "Cancel")),
+  );
+  form.addEventListener("keydown", (e) => {
+    if (e.key === "Escape") onCancel();
+  });
+  form.addEventListener("submit", async (e) => {
+    e.preventDefault();
+    error.hidden = true;
+    const parsed = parseTags(tags.value);
+    if (parsed.error) return fail(parsed.error);
+    if (notes.value.length > MAX_NOTES_LENGTH) return fail(`Notes: ${notes.value.length} characters; at most ${MAX_NOTES_LENGTH} are allowed.`);
+    save.disabled = true;
+    try {
+      const updated = await request("PATCH", `/api/runs/${run.run_id}`, { tags: parsed.tags, notes: notes.value });
+      onSaved(updated);
+    } catch (err) {
+      fail(err.status === 403 ? `Not saved: ${err.message} (only the run's owner may edit it).` : `Not saved: ${fieldMessage(err)}`);
+    } finally {
+      save.disabled = false;
+    }
+  });
+  return form;
+}
+
+/**
+ * A run's tags and notes with an "Edit tags and notes" button that swaps in
+ * the editor (the run view's header). @param {object} run @param {(run)=>void} [onSaved]
+ */
+export function annotationPanel(run, onSaved = () => {}) {
+  const box = h("div", { class: "annotations", id: "run-annotations" });
+  const show = (r, focus = false) => {
+    const edit = h("button", { type: "button", class: "btn-small btn-quiet", id: "run-edit-notes", "aria-expanded": "false", onclick: () => editor(r) }, "Edit tags and notes");
+    box.replaceChildren(
+      h("div", { class: "tags" }, r.tags.map((t) => h("span", { class: "tag" }, t))),
+      r.notes ? h("p", { class: "run-notes", id: "run-notes" }, r.notes) : null,
+      edit,
+    );
+    if (focus) edit.focus();
+  };
+  const editor = (r) => {
+    const form = annotationForm(r, {
+      onSaved: (updated) => {
+        Object.assign(run, updated);
+        show(updated, true);
+        onSaved(updated);
+      },
+      onCancel: () => show(r, true),
+    });
+    box.replaceChildren(form);
+    form.querySelector("input").focus();
+  };
+  show(run);
+  return box;
 }
