@@ -22,6 +22,104 @@ if TYPE_CHECKING:
 
 __all__ = ["main"]
 
+#: The environment variables through which ``declab serve`` hands the server the
+#: folders DEC Lab ships (see :mod:`declab._data`), and those folders.
+_SHIPPED_ENV = {
+    "DECLAB_PRESETS_DIR": "experiments",
+    "DECLAB_FRONTEND_DIR": "frontend",
+    "DECLAB_LESSONS_DIR": "lessons",
+}
+
+
+class CliInputError(Exception):
+    """Bad input on the command line: one message per problem, each naming its file."""
+
+    def __init__(self, lines: list[str]) -> None:
+        super().__init__("\n".join(lines))
+        self.lines = lines
+
+
+def _shipped(name: str) -> Path:
+    from declab._data import shipped_dir
+
+    return shipped_dir(name)
+
+
+def _loc(loc: Sequence[int | str]) -> str:
+    """A pydantic error location as a spec path: ``stimuli[0].amplitude_deg``."""
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out or "(top level)"
+
+
+def validation_lines(source: str, exc: ValidationError) -> list[str]:
+    """``SOURCE: FIELD: MESSAGE`` for every error of a validation, with the offending
+    value when it is short."""
+    lines = []
+    for err in exc.errors(include_url=False):
+        message = err["msg"]
+        value = err.get("input")
+        short = isinstance(value, int | float | str) and len(repr(value)) <= 40
+        if err["loc"] and short and err["type"] != "missing":
+            message += f" (got {value!r})"
+        lines.append(f"{source}: {_loc(err['loc'])}: {message}")
+    return lines
+
+
+def load_preset(path: str | Path) -> ExperimentSpec:
+    """A preset file read and validated (pydantic and TOML only: no simulation
+    imports); raises :class:`CliInputError` naming the file and each bad field."""
+    import tomllib
+
+    from declab.spec import load_spec
+
+    try:
+        return load_spec(path)
+    except FileNotFoundError:
+        problem = "no such file"
+    except IsADirectoryError:
+        problem = "a folder, not a preset file"
+    except OSError as exc:
+        problem = f"cannot be read ({exc.strerror or exc})"
+    except UnicodeDecodeError:
+        problem = "not a text (UTF-8) file"
+    except tomllib.TOMLDecodeError as exc:
+        problem = f"not valid TOML: {exc}"
+    except ValidationError as exc:
+        raise CliInputError(validation_lines(str(path), exc)) from None
+    raise CliInputError([f"{path}: {problem}"])
+
+
+def _check_inputs(args: argparse.Namespace) -> None:
+    """Read and validate every file named on the command line before a command
+    imports the simulation stack (seconds to a minute on a busy machine), so bad
+    input fails at once; ``run`` keeps the validated specs in ``args.specs``."""
+    lines: list[str] = []
+
+    def preset(path: str) -> ExperimentSpec | None:
+        try:
+            return load_preset(path)
+        except CliInputError as exc:
+            lines.extend(exc.lines)
+            return None
+
+    if args.command == "run":
+        local = [p for p in args.presets if not args.server or p.endswith(".toml")]
+        local += [p for p in args.presets if p not in local and Path(p).is_file()]
+        specs = [preset(p) for p in local]  # with --server, other names are the server's
+        if not args.server:
+            args.specs = specs
+    elif args.command == "fit":
+        preset(args.preset)
+    elif args.command == "analyze":
+        lines += [f"{run}: no such trial file" for run in args.runs if not Path(run).is_file()]
+    reference = getattr(args, "reference", None)
+    if args.command in ("fit", "analyze") and reference and not Path(reference).is_file():
+        lines.append(f"{reference}: no such reference file")
+    if lines:
+        raise CliInputError(lines)
+
 
 def _progress_bar(label: str) -> Callable[[float], None]:
     """A text progress bar on stderr: redrawn in place on a terminal, one line
@@ -51,8 +149,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from declab.spec import load_spec
 
     out = Path(args.out)
-    for preset in args.presets:
-        spec = load_spec(preset)
+    specs = getattr(args, "specs", None) or [load_spec(p) for p in args.presets]
+    for spec in specs:
         fast = None if args.path == "auto" else args.path == "fast"
         trial = run_experiment(spec, progress=_progress_bar(spec.name), fast=fast)
         print(json.dumps(_write_run_outputs(spec, trial, out)))
@@ -211,15 +309,32 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 
 
 def _cmd_presets(args: argparse.Namespace) -> int:
-    from declab.spec import load_spec
-
-    for path in sorted(Path(args.dir).glob("*.toml")):
-        spec = load_spec(path)
+    """List the presets of ``--dir`` (default: the presets DEC Lab ships); a preset
+    that does not load is named on stderr and makes the exit status 1."""
+    folder = Path(args.dir) if args.dir else _shipped("experiments")
+    if not folder.is_dir():
+        raise CliInputError([f"{folder}: no such presets folder"])
+    paths = sorted(folder.glob("*.toml"))
+    if not paths:
+        raise CliInputError([f"{folder}: no preset files (*.toml) in this folder"])
+    status = 0
+    for path in paths:
+        try:
+            spec = load_preset(path)
+        except CliInputError as exc:
+            for line in exc.lines:
+                print(f"declab: error: {line}", file=sys.stderr)
+            status = 1
+            continue
         print(f"{spec.name:32s} {spec.protocol:28s} {spec.description}")
-    return 0
+    return status
 
 
 def _cmd_serve(args: argparse.Namespace) -> int:
+    # The dashboard, presets and lessons DEC Lab ships (the checkout's own folders in a
+    # checkout, the package's copies when installed), unless the environment names others.
+    for variable, name in _SHIPPED_ENV.items():
+        os.environ.setdefault(variable, str(_shipped(name)))
     from declab.server import serve
 
     serve(args.host, args.port, args.data, viewer=not args.no_viewer, viewer_port=args.viewer_port)
@@ -303,7 +418,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     fit.add_argument("--name", default=None, help="report file stem (default: the preset's)")
     fit.set_defaults(func=_cmd_fit)
     pre = sub.add_parser("presets", help="list the presets in a folder")
-    pre.add_argument("--dir", default="experiments")
+    pre.add_argument(
+        "--dir", default=None, help="a folder of preset TOML files (default: the shipped presets)"
+    )
     pre.set_defaults(func=_cmd_presets)
     srv = sub.add_parser("serve", help="start the lab server (SQLite + local Parquet)")
     srv.add_argument("--host", default="127.0.0.1")
@@ -318,8 +435,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     chk.set_defaults(func=_cmd_check)
     args = parser.parse_args(argv)
     try:
+        _check_inputs(args)
         code: int = args.func(args)
-    except (ValidationError, ParameterError, FileNotFoundError) as exc:
+    except CliInputError as exc:
+        for line in exc.lines:
+            print(f"declab: error: {line}", file=sys.stderr)
+        return 2
+    except ValidationError as exc:
+        for line in validation_lines(exc.title, exc):
+            print(f"declab: error: {line}", file=sys.stderr)
+        return 2
+    except (ParameterError, FileNotFoundError) as exc:
         print(f"declab: error: {exc}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # the reader went away (`declab presets | head`)
