@@ -348,6 +348,16 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return check_command(args.data, quarantine=args.quarantine)
 
 
+def _cmd_prepare(args: argparse.Namespace) -> int:
+    """``declab prepare``: compile the controller and the fast loop now (numba's
+    disk cache), so no run waits for it; set-up scripts and the image run it."""
+    from declab.prepare import prepare
+
+    report = prepare(lambda text: print(text, flush=True))
+    print(report.describe(), flush=True)
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``declab`` command."""
     parser = argparse.ArgumentParser(prog="declab", description=__doc__)
@@ -433,6 +443,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     chk.add_argument("--data", default=None, help="data root (default: storage/)")
     chk.add_argument("--quarantine", action="store_true", help="move damaged runs aside")
     chk.set_defaults(func=_cmd_check)
+    prep = sub.add_parser(
+        "prepare", help="compile the controller and the fast loop now (cached on disk)"
+    )
+    prep.set_defaults(func=_cmd_prepare)
     args = parser.parse_args(argv)
     try:
         _check_inputs(args)

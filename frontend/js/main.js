@@ -304,12 +304,23 @@ async function applyJson() {
 }
 
 // ---------------------------------------------------------------- server
+let healthRetry = null;
 async function checkHealth() {
   const el = $("#server-status");
   try {
     const hlt = await get("/api/health");
-    el.textContent = `● ${hlt.status} · ${hlt.workers} worker${hlt.workers === 1 ? "" : "s"} · declab ${hlt.versions.declab}`;
-    el.className = `status status-${hlt.status}`;
+    const workers = `${hlt.workers} worker${hlt.workers === 1 ? "" : "s"}`;
+    if (hlt.ready === false) {
+      // The server compiles (or loads) the controller before its first job: say so,
+      // and look again shortly instead of in 15 s.
+      el.textContent = `● ${hlt.preparing || "preparing the controller…"} · ${workers}`;
+      el.className = "status status-preparing";
+      clearTimeout(healthRetry);
+      healthRetry = setTimeout(checkHealth, 1000);
+    } else {
+      el.textContent = `● ${hlt.status} · ${workers} · declab ${hlt.versions.declab}`;
+      el.className = `status status-${hlt.status}`;
+    }
     $("#auth-box").hidden = !hlt.auth;
   } catch (err) {
     el.textContent = "● server unreachable";

@@ -7,6 +7,15 @@ submits it to a :class:`concurrent.futures.Executor` (a local process pool, or
 a Dask cluster through ``Client.get_executor()``), and when the future
 completes commits the catalog row and the job's end state in one transaction.
 
+It never sleeps on a timer while there is work: a submission (:meth:`Dispatcher.notify`)
+and every finished future (a done callback) wake it at once, so a job is
+claimed and its result recorded within a millisecond or so, not at the next poll.
+
+At start it prepares the workers (:func:`declab.server.worker.warm_worker`:
+each process compiles or loads the simulation before it takes a job) and
+reports :attr:`Dispatcher.preparing` until every worker is warm, which
+``/api/health`` shows.
+
 A worker process that dies (a segfault in the physics, an out-of-memory kill)
 breaks a local pool: the dispatcher builds a new pool and gives the affected
 jobs back to the queue; a job that keeps killing its worker fails after
@@ -28,7 +37,14 @@ from dataclasses import dataclass
 from typing import Any
 
 from declab.server.jobs import Job, JobQueue
-from declab.server.worker import JobFunction, JobResult, JobTask, execute_job, worker_init
+from declab.server.worker import (
+    JobFunction,
+    JobResult,
+    JobTask,
+    execute_job,
+    warm_worker,
+    worker_init,
+)
 from declab.store.catalog import RunCatalog
 from declab.store.runs import Precision
 
@@ -46,6 +62,8 @@ class ExecutorBackend:
     make: Callable[[], cf.Executor]
     capacity: Callable[[cf.Executor], int]
     stop: Callable[[cf.Executor], None]
+    #: Whether the workers compile the simulation at start-up (see :attr:`Dispatcher.preparing`).
+    warm: bool = True
 
 
 def local_backend(workers: int, *, warm: bool = True) -> ExecutorBackend:
@@ -70,7 +88,7 @@ def local_backend(workers: int, *, warm: bool = True) -> ExecutorBackend:
         for process in processes.values():
             process.join(timeout=5)
 
-    return ExecutorBackend("local", make, lambda _ex: workers, stop)
+    return ExecutorBackend("local", make, lambda _ex: workers, stop, warm)
 
 
 def dask_backend(address: str) -> ExecutorBackend:
@@ -100,6 +118,10 @@ def dask_backend(address: str) -> ExecutorBackend:
             client.close()
 
     return ExecutorBackend("dask", make, capacity, stop)
+
+
+#: Longest wait for every worker to answer its warm-up ping, s (then ready anyway).
+WARM_UP_LIMIT_S = 600.0
 
 
 class _StaleAttemptError(Exception):
@@ -138,6 +160,12 @@ class Dispatcher:
         self._capacity = 1
         self._capacity_checked = 0.0
         self._inflight: dict[cf.Future[JobResult], JobTask] = {}
+        #: Pending warm-up pings and the worker processes known to be warm.
+        self._warming: list[cf.Future[int]] = []
+        self._warm_pids: set[int] = set()
+        self._warm_deadline = 0.0
+        self.warm_up_s: float | None = None
+        self._started = 0.0
 
     # --------------------------------------------------------- lifecycle
     def start(self) -> None:
@@ -145,6 +173,10 @@ class Dispatcher:
         self._executor = self.backend.make()
         self._capacity = self.backend.capacity(self._executor)
         self._capacity_checked = time.monotonic()
+        self._started = time.monotonic()
+        if self.backend.warm:
+            self._warm_deadline = self._started + WARM_UP_LIMIT_S
+            self._ping(self._capacity)
         self._thread = threading.Thread(target=self._loop, name="declab-dispatcher", daemon=True)
         self._thread.start()
 
@@ -168,6 +200,60 @@ class Dispatcher:
         return self._capacity
 
     @property
+    def preparing(self) -> str | None:
+        """What the workers are still doing before the first job can start at
+        once (``None``: ready)."""
+        if not self._warming:
+            return None
+        return (
+            f"preparing the controller... ({len(self._warm_pids)} of {self._capacity} "
+            "workers ready)"
+        )
+
+    def _ping(self, count: int) -> None:
+        """Send ``count`` warm-up pings: each starts (or reaches) a worker
+        process, which prepares the simulation before it answers its pid."""
+        assert self._executor is not None
+        for _ in range(count):
+            try:
+                future = self._executor.submit(warm_worker)
+            except Exception:  # a broken pool: the jobs' own path restarts it
+                log.exception("warm-up ping could not be sent")
+                return
+            future.add_done_callback(self._on_done)
+            self._warming.append(future)
+
+    def _check_warm(self) -> None:
+        """Collect answered pings; ping again until every worker answered
+        (a warm worker may answer several pings while another still prepares)."""
+        if not self._warming:
+            return
+        done = [f for f in self._warming if f.done()]
+        if not done:
+            return
+        for future in done:
+            self._warming.remove(future)
+            try:
+                self._warm_pids.add(int(future.result()))
+            except Exception:
+                log.exception("a worker failed to prepare the simulation")
+        if self._warming:
+            return
+        if (
+            self.backend.name == "local"  # Dask threads share their worker's pid
+            and len(self._warm_pids) < self._capacity
+            and time.monotonic() < self._warm_deadline
+        ):
+            time.sleep(0.02)  # the others are still preparing: ask again shortly
+            self._ping(1)
+            return
+        self.warm_up_s = time.monotonic() - self._started
+        log.info("workers ready in %.1f s (%d prepared)", self.warm_up_s, len(self._warm_pids))
+
+    def _on_done(self, _future: cf.Future[Any]) -> None:
+        self._wake.set()
+
+    @property
     def running(self) -> bool:
         """Whether the dispatch thread is alive."""
         return self._thread is not None and self._thread.is_alive()
@@ -176,6 +262,7 @@ class Dispatcher:
     def _loop(self) -> None:
         while not self._stopping.is_set():
             try:
+                self._check_warm()
                 self._fill()
                 self._collect()
             except Exception:  # keep dispatching; the next round retries
@@ -217,15 +304,15 @@ class Dispatcher:
             self._restart_executor()
             return
         self._inflight[future] = task
+        future.add_done_callback(self._on_done)
 
     def _collect(self) -> None:
-        if not self._inflight:
+        # Sleep until a submission or a finished future wakes us (the timeout
+        # only covers delayed re-queues and capacity changes).
+        if not any(f.done() for f in self._inflight) and not any(f.done() for f in self._warming):
             self._wake.wait(self.poll_interval_s)
-            self._wake.clear()
-            return
-        done, _ = cf.wait(
-            list(self._inflight), timeout=self.poll_interval_s, return_when=cf.FIRST_COMPLETED
-        )
+        self._wake.clear()
+        done = [f for f in self._inflight if f.done()]
         broken: list[JobTask] = []
         for future in done:
             task = self._inflight.pop(future)

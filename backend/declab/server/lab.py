@@ -9,7 +9,9 @@ starts.
 from __future__ import annotations
 
 import logging
+import threading
 from dataclasses import dataclass, field
+from typing import Any
 
 from declab.server.auth import ApiKeys, FailedAuthLimiter
 from declab.server.dispatcher import Dispatcher, ExecutorBackend, dask_backend, local_backend
@@ -48,6 +50,11 @@ class Lab:
     presets: PresetLibrary
     dispatcher: Dispatcher | None = None
     auth_limiter: FailedAuthLimiter = field(default_factory=lambda: FailedAuthLimiter(10))
+    #: Set once this (the server's) process has prepared the simulation for
+    #: live sessions (:meth:`start` does it in a thread).
+    prepared_here: threading.Event = field(default_factory=threading.Event)
+    #: The live sessions (built by the app; ``None`` in API-only labs).
+    live: Any = None
 
     @classmethod
     def open(
@@ -104,9 +111,36 @@ class Lab:
             log.warning("recovered: %d partial files removed, %d jobs re-queued", removed, requeued)
         if self.dispatcher is not None:
             self.dispatcher.start()
+        if self.settings.live_max_sessions > 0:
+            threading.Thread(target=self._prepare_here, name="declab-prepare", daemon=True).start()
+        else:
+            self.prepared_here.set()
+
+    def _prepare_here(self) -> None:
+        """Compile or load the simulation in the server process (live sessions step here)."""
+        from declab.prepare import prepare
+
+        try:
+            log.info("server: %s", prepare().describe())
+        except Exception:  # live sessions then prepare on their own first use
+            log.exception("the server process could not prepare the simulation")
+        finally:
+            self.prepared_here.set()
+
+    @property
+    def preparing(self) -> str | None:
+        """What is still being prepared before jobs and live sessions start at
+        once (``None``: ready): shown by ``/api/health``, the dashboard and the CLI."""
+        if self.dispatcher is not None and self.dispatcher.preparing:
+            return self.dispatcher.preparing
+        if not self.prepared_here.is_set():
+            return "preparing the controller... (live sessions)"
+        return None
 
     def stop(self) -> None:
-        """Stop running jobs (unfinished ones resume at the next start)."""
+        """Stop running jobs (unfinished ones resume at the next start) and live sessions."""
+        if self.live is not None:
+            self.live.close_all()
         if self.dispatcher is not None:
             self.dispatcher.stop()
 

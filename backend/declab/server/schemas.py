@@ -309,3 +309,11 @@ class Health(BaseModel):
     dispatcher_running: bool
     auth: bool
     queue: dict[str, int]
+    ready: bool = Field(
+        True,
+        description="false while the server prepares the compiled controller (workers and "
+        "live sessions); a job submitted meanwhile waits for it",
+    )
+    preparing: str | None = Field(
+        None, description="what is still being prepared, e.g. 'preparing the controller...'"
+    )

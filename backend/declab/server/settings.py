@@ -137,6 +137,27 @@ class Settings(BaseSettings):
         "peak, stored as float32, error < peak * 2**-17 (a 50 s four-link run: about "
         "2.5 MB instead of 15 MB); exact: float64 bit for bit",
     )
+    live_max_sessions: int = Field(
+        default=4,
+        ge=0,
+        le=64,
+        description="most live sandbox sessions at once (0: no live sandbox); they step in "
+        "the server process, never in a job worker",
+    )
+    live_idle_timeout_s: float = Field(
+        default=300.0,
+        gt=0,
+        le=86_400,
+        description="a live session without a connected socket or command for this long "
+        "is closed (nothing stored)",
+    )
+    live_max_duration_s: float = Field(
+        default=600.0,
+        gt=0,
+        le=3_600,
+        description="longest simulated time of one live session (its recording is "
+        "preallocated lazily for this long); it pauses there",
+    )
     host: str = "127.0.0.1"
     port: int = Field(default=8000, ge=0, le=65_535)
     auth: Literal["auto", "on", "off"] = Field(

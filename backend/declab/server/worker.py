@@ -12,7 +12,8 @@ was cancelled and then raises :class:`JobCancelled` out of the simulation.
 
 Everything a process can keep between jobs (the SQLite connection, the run
 store, the imported and compiled simulation code) is kept in module globals, so
-a worker pays for start-up once, not per job.
+a worker pays for start-up once, not per job; and it pays it when it starts
+(:func:`worker_init` runs :func:`declab.prepare.prepare`), before its first job.
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ __all__ = [
     "JobTask",
     "execute_job",
     "package_versions",
+    "warm_worker",
     "worker_init",
 ]
 
@@ -144,7 +146,33 @@ def worker_init(parent_pid: int | None = None, warm: bool = True) -> None:
             level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s"
         )
     if warm:
-        import declab.experiment  # noqa: F401  (imported once per process)
+        _prepare_here()
+
+
+def _prepare_here() -> None:
+    """Compile or load the simulation in this process (:func:`declab.prepare.prepare`)."""
+    global _prepared
+    from declab.prepare import prepare
+
+    if _prepared:
+        return
+    _prepared = True
+    try:
+        report = prepare()
+    except Exception:  # a broken warm-up must not keep the worker from its jobs
+        log.exception("worker %d could not prepare the simulation", os.getpid())
+        return
+    log.info("worker %d: %s", os.getpid(), report.describe())
+
+
+_prepared = False
+
+
+def warm_worker() -> int:
+    """The dispatcher's warm-up ping: prepare the simulation in this worker
+    process (once; the initializer usually has already) and answer its pid."""
+    _prepare_here()
+    return os.getpid()
 
 
 def package_versions() -> dict[str, str]:

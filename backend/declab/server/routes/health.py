@@ -28,4 +28,6 @@ def health(lab: LabDep) -> Health:
         dispatcher_running=running,
         auth=lab.settings.auth_enabled,
         queue=lab.queue.counts(),
+        ready=lab.preparing is None,
+        preparing=lab.preparing,
     )

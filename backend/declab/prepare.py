@@ -1,0 +1,128 @@
+"""Prepare the compiled simulation once, so no user waits for numba.
+
+The fast loop's control callback, the compiled DEC step, the noise generator,
+the staging flush and the derived-columns pass are numba functions cached on
+disk (``cache=True``; numba's ``__pycache__`` beside the sources, or
+``$NUMBA_CACHE_DIR``). Compiling them takes 15-20 s on a 2-core machine (minutes
+under load); loading them from the cache about 0.5 s. :func:`prepare` runs one
+short trial that calls every one of them (every estimate on, noise on every
+channel, a tilt, a push and a voluntary lean) plus the analysis imports, so
+that:
+
+* ``declab prepare`` (run by ``scripts/setup.sh`` and
+  ``scripts/install-server.sh``, hence by the Docker build) fills the disk
+  cache at install time;
+* the lab server's worker processes and live sessions call it at start-up,
+  before ``/api/health`` reports ``ready``: a worker's first job then finds
+  everything in memory.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+__all__ = ["PrepareReport", "cache_location", "prepare"]
+
+_LOCK = threading.Lock()
+_DONE: PrepareReport | None = None
+
+
+@dataclass(frozen=True)
+class PrepareReport:
+    """What :func:`prepare` did: seconds per stage and whether it compiled."""
+
+    #: ``import`` (simulation modules), ``trial`` (compile or cache load plus
+    #: a 0.3 s trial), ``analysis`` (the lab report of it), ``total``, in s.
+    seconds: dict[str, float] = field(default_factory=dict)
+    #: Where numba's cache lives (``$NUMBA_CACHE_DIR`` or beside the sources).
+    cache: str = ""
+
+    def describe(self) -> str:
+        """One line for a terminal: the stages' times and the cache."""
+        parts = ", ".join(f"{k} {v:.1f} s" for k, v in self.seconds.items())
+        return f"controller ready ({parts}); numba cache: {self.cache}"
+
+
+def cache_location() -> str:
+    """Where numba keeps the compiled code of this installation."""
+    explicit = os.environ.get("NUMBA_CACHE_DIR")
+    if explicit:
+        return explicit
+    import declab
+
+    return os.path.join(os.path.dirname(declab.__file__), "__pycache__")
+
+
+def prepare(say: Callable[[str], None] | None = None) -> PrepareReport:
+    """Compile (or load from the disk cache) everything a trial runs; idempotent
+    per process (a second call returns the first report at once).
+
+    ``say`` receives short progress lines ("preparing the controller...").
+    """
+    global _DONE
+    with _LOCK:
+        if _DONE is not None:
+            return _DONE
+        tell = say or (lambda _text: None)
+        seconds: dict[str, float] = {}
+        t0 = time.perf_counter()
+        tell("preparing the controller: importing the simulation...")
+        from declab.analysis.report import analyze_trial
+        from declab.experiment import run_experiment
+        from declab.spec import ExperimentSpec
+
+        seconds["import"] = time.perf_counter() - t0
+        tell("preparing the controller: compiling or loading the compiled code...")
+        t1 = time.perf_counter()
+        trial = run_experiment(ExperimentSpec.model_validate(_WARM_SPEC))
+        seconds["trial"] = time.perf_counter() - t1
+        t2 = time.perf_counter()
+        analyze_trial(trial)
+        seconds["analysis"] = time.perf_counter() - t2
+        seconds["total"] = time.perf_counter() - t0
+        _DONE = PrepareReport(seconds, cache_location())
+        return _DONE
+
+
+#: A 0.3 s trial that touches every compiled function: all four estimates in
+#: every module, noise on every channel, a support tilt, a push, a lean.
+_WARM_SPEC: dict[str, object] = {
+    "name": "declab-prepare",
+    "duration_s": 0.3,
+    "seed": 1,
+    "body": {"chain": "humanoid"},
+    "noise": {
+        "vestibular_angle_deg": 0.1,
+        "vestibular_velocity_deg_s": 0.1,
+        "vestibular_acceleration_m_s2": 0.01,
+        "joint_angle_deg": 0.05,
+        "joint_velocity_deg_s": 0.1,
+        "joint_torque_nm": 0.1,
+    },
+    "controller": {
+        "modules": {
+            joint: {
+                "tilt": {"enabled": True},
+                "gravity": {"enabled": True},
+                "acceleration": {"enabled": True},
+                "contact": {"enabled": True},
+            }
+            for joint in ("ankle", "knee", "hip")
+        }
+    },
+    "stimuli": [
+        {"protocol": "support_tilt_sine", "amplitude_deg": 1.0, "frequency_hz": 0.5},
+        {"protocol": "push", "amplitude_n": 20.0, "duration_ms": 50.0, "start_s": 0.1},
+        {
+            "protocol": "voluntary_lean",
+            "joint": "hip",
+            "amplitude_deg": 1.0,
+            "duration_s": 0.1,
+            "start_s": 0.05,
+        },
+    ],
+}
