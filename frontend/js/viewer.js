@@ -6,8 +6,12 @@
 // plot cursor points at, and polls the state while the viewer plays, to draw
 // the viewer's time as a marker on every plot. Where the viewer is comes from
 // /ui/config.json (ports; the host is the one this page was loaded from).
+//
+// With auth on, every request to the control endpoint carries the user's API
+// key as a bearer token (the header, never the URL): the viewer loads the runs
+// with that key, so it shows only what this user may read.
 
-import { get } from "./api.js";
+import { apiKey, get } from "./api.js";
 
 const POLL_MS = 250;
 const SEND_MS = 80;
@@ -37,7 +41,9 @@ export class ViewerLink {
     this.url = `${location.protocol}//${host}:${config.viewer_port}/`;
     this.base = `${location.protocol}//${host}:${config.viewer_control_port}`;
     try {
-      await this._fetch("GET");
+      // /health needs no key: the viewer is there even before a key is entered
+      const health = await fetch(`${this.base}/health`);
+      if (!health.ok) throw new Error(`viewer: HTTP ${health.status}`);
     } catch {
       this.base = null;
       return false;
@@ -51,13 +57,17 @@ export class ViewerLink {
   }
 
   async _fetch(method, body) {
-    const init = { method };
+    const headers = {};
+    const key = apiKey();
+    if (key) headers.Authorization = `Bearer ${key}`;
+    const init = { method, headers };
     if (body !== undefined) {
       init.body = JSON.stringify(body);
-      init.headers = { "Content-Type": "application/json" };
+      headers["Content-Type"] = "application/json";
     }
     const response = await fetch(`${this.base}/state`, init);
     const payload = await response.json();
+    if (response.status === 401) throw new Error(`${payload.detail || "an API key is required"} (enter your key in the dashboard to see runs in 3D)`);
     if (!response.ok) throw new Error(payload.detail || `viewer: HTTP ${response.status}`);
     this._setState(payload);
     return payload;

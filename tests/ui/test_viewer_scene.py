@@ -24,7 +24,7 @@ from declab.body.kinematics import chain_kinematics  # noqa: E402
 from declab.experiment import run_experiment  # noqa: E402
 from declab.spec import ExperimentSpec  # noqa: E402
 from declab.trial import Trial  # noqa: E402
-from declab.viewer.control import ControlServer  # noqa: E402
+from declab.viewer.control import Caller, ControlServer  # noqa: E402
 from declab.viewer.replay import Replay, model_poses, qpos_columns  # noqa: E402
 from declab.viewer.scene import PUSH_ARROW_M_PER_N, BodyScene, capsule_mesh, model_geoms  # noqa: E402
 
@@ -211,13 +211,13 @@ def _http(method: str, url: str, body: Any = None) -> tuple[int, Any]:
 def test_control_endpoint_round_trip() -> None:
     state: dict[str, Any] = {"time": 0.0}
 
-    def set_state(change: dict[str, Any]) -> dict[str, Any]:
+    def set_state(change: dict[str, Any], _caller: Caller) -> dict[str, Any]:
         if "time" in change and not isinstance(change["time"], int | float):
             raise ValueError("time must be a number")
         state.update(change)
         return state
 
-    control = ControlServer("127.0.0.1", 0, lambda: state, set_state)
+    control = ControlServer("127.0.0.1", 0, lambda _caller: state, set_state)
     control.start()
     base = f"http://127.0.0.1:{control.port}"
     try:

@@ -16,10 +16,19 @@ The viser panel has three folders:
   updates a second); the moment the run is stored it replays it.
 * **Launch**: a preset, its duration and every module's gains and thresholds;
   *Launch run* posts the spec to ``POST /api/runs`` and follows the job.
+
+With auth on, the viewer holds no key of anyone's: each control request from
+the dashboard carries its user's key (``Authorization`` header), the runs are
+loaded with that key, a followed job is polled with the key of the user who
+chose it (until it ends), and a state answer names only the runs the asking
+key may read (checked with the lab, cached for :data:`ACCESS_CACHE_S`). The
+panel's own run list and launch use the viewer's own key, if it was started
+with one (``--api-key``), else they say that the dashboard is the way in.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import threading
@@ -33,8 +42,9 @@ import viser
 
 from declab.body.model import BodyModel, build_model
 from declab.experiment import build_body
+from declab.server.auth import FailedAuthLimiter, looks_like_key
 from declab.spec import BodySpec
-from declab.viewer.control import ControlServer
+from declab.viewer.control import AccessDeniedError, Caller, ControlServer
 from declab.viewer.defaults import body_layout
 from declab.viewer.replay import Replay, RunApi, pose_qpos
 from declab.viewer.scene import BodyScene
@@ -61,6 +71,13 @@ FRAME_S = 1.0 / 30.0
 LIVE_POLL_S = 0.125
 SPEEDS = ("0.25", "0.5", "1", "2", "4")
 _NONE = "(no run)"
+#: Seconds a key's access to a run (what the lab answered) is remembered.
+ACCESS_CACHE_S = 15.0
+#: Refused keys per client address and minute before the control endpoint answers 429.
+MAX_REFUSED_KEYS_PER_MINUTE = 10
+_NEEDS_KEY = (
+    "This lab requires API keys: open a run in the dashboard (it sends your key) to see it here."
+)
 
 
 @dataclass
@@ -152,6 +169,12 @@ class Viewer:
         self._launch_folder: viser.GuiFolderHandle | None = None
         self._preset_spec: dict[str, Any] | None = None
         self.preview: BodyScene | None = None
+        #: Whether the lab requires API keys (``None``: not known yet).
+        self.auth_required: bool | None = None
+        self._access: dict[tuple[str, str], tuple[bool, float]] = {}
+        self._refused = FailedAuthLimiter(MAX_REFUSED_KEYS_PER_MINUTE)
+        #: The key of the user who chose the followed job (while it is followed).
+        self._live_api_key: str | None = None
         self._setup_scene()
         self._setup_gui()
 
@@ -252,12 +275,93 @@ class Viewer:
                 delay = min(2.0, delay * 1.5)
         if self.status.startswith("Lab server not reachable"):
             self.status = "No run loaded. Pick one under Replay, or launch one."
+        try:
+            needs_key = self._needs_key()
+        except AccessDeniedError:
+            needs_key = True
+        if needs_key and not self.api.api_key:
+            with self.lock:
+                if not self.replays:
+                    self.status = _NEEDS_KEY
+            return  # the panel's lists need a key: the dashboard brings its user's
         self.refresh_runs()
         self._refresh_presets()
 
+    # ------------------------------------------------------------ access
+    def _needs_key(self) -> bool:
+        """Whether the lab requires API keys (asked once, from ``/api/health``)."""
+        if self.auth_required is None:
+            try:
+                health = self.api.get("/api/health")
+            except (httpx.HTTPError, ValueError):
+                raise AccessDeniedError(503, "the lab server is not reachable yet") from None
+            self.auth_required = bool(health.get("auth", True))
+        return self.auth_required
+
+    def _caller_key(self, caller: Caller | None) -> str | None:
+        """The key to act with for ``caller`` (``None``: an internal call or no auth).
+
+        Raises :class:`AccessDeniedError` when the lab requires a key and the caller
+        has none, or one the lab refuses."""
+        if caller is None or not self._needs_key():
+            return None
+        wait = self._refused.retry_after(caller.address)
+        if wait is not None:
+            raise AccessDeniedError(429, f"too many refused API keys; retry in {wait:.0f} s", wait)
+        if caller.key is None:
+            raise AccessDeniedError(
+                401, "this lab requires an API key: send the header Authorization: Bearer <key>"
+            )
+        if not looks_like_key(caller.key) or not self._may_read(caller, "/api/runs?limit=1"):
+            self._refused.failed(caller.address)
+            raise AccessDeniedError(401, "the lab refused this API key")
+        return caller.key
+
+    def _may_read(self, caller: Caller, path: str) -> bool:
+        """Whether the lab lets ``caller``'s key read ``path`` (answers cached briefly)."""
+        assert caller.key is not None
+        digest = hashlib.sha256(caller.key.encode()).hexdigest()
+        now = time.monotonic()
+        cached = self._access.get((digest, path))
+        if cached is not None and cached[1] > now:
+            return cached[0]
+        status = self.api.status_of(path, key=caller.key)
+        if status == 401:
+            self._refused.failed(caller.address)
+            raise AccessDeniedError(401, "the lab refused this API key")
+        if status == 429:
+            raise AccessDeniedError(
+                429, "the lab is limiting this viewer's requests; retry soon", 5.0
+            )
+        if status == 0 or status >= 500:
+            raise AccessDeniedError(503, f"the lab server cannot check the key now (HTTP {status})")
+        if len(self._access) > 10_000:
+            self._access.clear()
+        self._access[(digest, path)] = (status == 200, now + ACCESS_CACHE_S)
+        return status == 200
+
     # ------------------------------------------------------------- state
-    def state(self) -> dict[str, Any]:
-        """The viewer's state as the control endpoint answers it."""
+    def state(self, caller: Caller | None = None) -> dict[str, Any]:
+        """The viewer's state as the control endpoint answers it.
+
+        For a ``caller`` of a lab with auth on, only the runs (and the followed
+        job) its key may read are named; :class:`AccessDeniedError` without a valid key.
+        """
+        key = self._caller_key(caller)
+        full = self._state()
+        if key is None or caller is None:
+            return full
+        shown = full["runs"]
+        readable = [r for r in shown if self._may_read(caller, f"/api/runs/{r}")]
+        if readable[:1] != shown[:1]:  # the primary run is not this user's to read
+            full.update(duration=0.0, status="The 3D view shows a run you may not read.")
+        full["runs"] = readable if readable[:1] == shown[:1] else []
+        job = full["live_job"]
+        if job is not None and not self._may_read(caller, f"/api/jobs/{job}"):
+            full.update(live_job=None, live_state=None, live_progress=0.0)
+        return full
+
+    def _state(self) -> dict[str, Any]:
         with self.lock:
             return {
                 "runs": [r.run_id for r in self.replays],
@@ -271,19 +375,28 @@ class Viewer:
                 "status": self.status,
             }
 
-    def update(self, change: dict[str, Any]) -> dict[str, Any]:
+    def update(self, change: dict[str, Any], caller: Caller | None = None) -> dict[str, Any]:
         """Apply a state change (see :mod:`declab.viewer.control`); returns the new state.
 
-        Raises ``ValueError`` for malformed values or runs that cannot be loaded.
+        ``caller``: who asks (``None``: the viewer's own panel). With auth on,
+        runs are loaded, and a followed job polled, with the caller's key.
+
+        Raises ``ValueError`` for malformed values or runs that cannot be loaded,
+        :class:`AccessDeniedError` for a missing or refused key.
         """
         unknown = set(change) - {"runs", "time", "playing", "speed", "live_job"}
         if unknown:
             raise ValueError(f"unknown fields {sorted(unknown)}")
+        key = self._caller_key(caller)
         if "runs" in change:
             runs = change["runs"]
             if not isinstance(runs, list) or not all(isinstance(r, str) for r in runs):
                 raise ValueError("runs must be a list of run ids")
-            self.show_runs(runs[: len(PALETTE)])
+            if key is not None and caller is not None:
+                for run_id in runs[: len(PALETTE)]:
+                    if not self._may_read(caller, f"/api/runs/{run_id}"):
+                        raise ValueError(f"cannot load run {run_id}: not found for your key")
+            self.show_runs(runs[: len(PALETTE)], key=key)
         with self.lock:
             if "speed" in change:
                 speed = _number(change["speed"], "speed")
@@ -304,8 +417,9 @@ class Viewer:
                 if job != self.live_job:
                     self.end_live()
                 self.live_job, self.live_state, self.live_progress = job, None, 0.0
+                self._live_api_key = key if job is not None else None
                 self.live_bar.visible = job is not None
-        return self.state()
+        return self.state(caller)
 
     def seek(self, t: float) -> None:
         """Show time ``t`` (s), clamped to the primary run."""
@@ -318,15 +432,23 @@ class Viewer:
         self._dirty = True
 
     # -------------------------------------------------------------- runs
-    def show_runs(self, run_ids: list[str]) -> None:
-        """Replay ``run_ids``: the first solid, the others as ghosts (loads through the API)."""
+    def show_runs(self, run_ids: list[str], *, key: str | None = None) -> None:
+        """Replay ``run_ids``: the first solid, the others as ghosts (loads
+        through the API, as the user of ``key``)."""
         current = {r.run_id: r for r in self.replays}
         loaded = []
         for run_id in run_ids:
             replay = current.get(run_id)
             if replay is None:
                 try:
-                    replay = self.api.load_replay(run_id)
+                    replay = self.api.load_replay(run_id, key=key)
+                except httpx.HTTPStatusError as exc:
+                    code = exc.response.status_code
+                    if code == 401:
+                        raise AccessDeniedError(401, "the lab refused this API key") from None
+                    if code == 403:
+                        raise AccessDeniedError(403, f"run {run_id} is not yours to read") from None
+                    raise ValueError(f"cannot load run {run_id}: HTTP {code}") from None
                 except (httpx.HTTPError, KeyError, ValueError) as exc:
                     raise ValueError(f"cannot load run {run_id}: {exc}") from None
             loaded.append(replay)
@@ -393,6 +515,12 @@ class Viewer:
         """Reload the newest runs into the Run dropdown."""
         try:
             runs = self.api.recent_runs()
+        except httpx.HTTPStatusError as exc:
+            if exc.response.status_code == 401:
+                self.status = _NEEDS_KEY
+            else:
+                self.status = f"Run list unavailable: HTTP {exc.response.status_code}"
+            return
         except httpx.HTTPError as exc:
             self.status = f"Lab server not reachable: {exc}"
             return
@@ -434,6 +562,9 @@ class Viewer:
     def _try(self, action: Any) -> None:
         try:
             action()
+        except AccessDeniedError as exc:
+            self.status = f"⚠ {exc.detail}" if self.api.api_key else _NEEDS_KEY
+            self.status_md.content = self.status
         except ValueError as exc:
             self.status = f"⚠ {exc}"
             self.status_md.content = self.status
@@ -549,13 +680,13 @@ class Viewer:
 
     def _live_loop(self) -> None:
         while not self._stop.wait(LIVE_POLL_S):
-            job_id = self.live_job
+            job_id, key = self.live_job, self._live_api_key
             if job_id is None:
                 continue
             try:
-                latest = self.api.get(f"/api/jobs/{job_id}/latest")
+                latest = self.api.get(f"/api/jobs/{job_id}/latest", key=key)
                 job = (
-                    self.api.get(f"/api/jobs/{job_id}")
+                    self.api.get(f"/api/jobs/{job_id}", key=key)
                     if latest["state"] in ("done", "failed", "cancelled")
                     else None
                 )
@@ -577,20 +708,21 @@ class Viewer:
                 continue
             if job["state"] == "done":
                 with self.lock:
-                    self.live_job = None
+                    self.live_job, self._live_api_key = None, None
                     self.live_bar.visible = False
                 try:
-                    self.show_runs([job["run_id"]])
+                    self.show_runs([job["run_id"]], key=key)
                     self.end_live()
-                    self.refresh_runs()
+                    if not self.auth_required or self.api.api_key:
+                        self.refresh_runs()
                     self.update({"time": 0.0, "playing": True})
-                except ValueError as exc:
+                except (ValueError, AccessDeniedError) as exc:
                     self.end_live()
                     self.status = f"⚠ {exc}"
             else:
                 with self.lock:
                     self.status = f"Job {job['state']}: {(job.get('error') or '').splitlines()[:1]}"
-                    self.live_job = None
+                    self.live_job, self._live_api_key = None, None
                     self.live_bar.visible = False
                     self.end_live()
 

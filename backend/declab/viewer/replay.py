@@ -145,46 +145,65 @@ def _column(traces: Mapping[str, Sequence[float | None]], name: str) -> FloatArr
 class RunApi:
     """The few REST calls the viewer makes (``api_base_url``: e.g. ``http://127.0.0.1:8000``).
 
+    Every call may carry the key of the user it is made for (``key``): the
+    dashboard sends its user's key with each control request, and the viewer
+    reads runs with it, so the lab's own rules decide what that user may see.
+    Without one, ``api_key`` (the viewer's own, if it was started with one) is
+    sent. Keys travel in the ``Authorization`` header only, never in a URL.
+
     Args:
         api_base_url: The lab server.
-        api_key: An API key, if the server requires one.
+        api_key: The viewer's own API key, if the server requires one.
         timeout_s: Per-request timeout.
     """
 
     def __init__(self, api_base_url: str, api_key: str | None = None, timeout_s: float = 30.0):
-        headers = {"Authorization": f"Bearer {api_key}"} if api_key else {}
-        self.client = httpx.Client(
-            base_url=api_base_url.rstrip("/"), headers=headers, timeout=timeout_s
-        )
+        self.api_key = api_key or None
+        self.client = httpx.Client(base_url=api_base_url.rstrip("/"), timeout=timeout_s)
 
     def close(self) -> None:
         """Close the HTTP connection pool."""
         self.client.close()
 
-    def get(self, path: str, **params: Any) -> Any:
-        """GET ``path`` and decode JSON; raises ``httpx.HTTPStatusError`` on 4xx/5xx."""
-        response = self.client.get(path, params=params or None)
+    def _headers(self, key: str | None) -> dict[str, str]:
+        token = key or self.api_key
+        return {"Authorization": f"Bearer {token}"} if token else {}
+
+    def get(self, path: str, *, key: str | None = None, **params: Any) -> Any:
+        """GET ``path`` (as the user of ``key``) and decode JSON; raises
+        ``httpx.HTTPStatusError`` on 4xx/5xx."""
+        response = self.client.get(path, params=params or None, headers=self._headers(key))
         response.raise_for_status()
         return response.json()
 
-    def post(self, path: str, body: Any) -> Any:
+    def post(self, path: str, body: Any, *, key: str | None = None) -> Any:
         """POST JSON ``body`` to ``path``; the answer as JSON (errors raise)."""
-        response = self.client.post(path, json=body)
+        response = self.client.post(path, json=body, headers=self._headers(key))
         if response.status_code == 422:
             raise ValueError(_first_error(response.json()))
         response.raise_for_status()
         return response.json()
 
-    def load_replay(self, run_id: str, max_points: int = MAX_REPLAY_POINTS) -> Replay:
-        """Fetch a run's spec and the columns a replay needs, and build the :class:`Replay`."""
-        record = self.get(f"/api/runs/{run_id}")
-        spec = ExperimentSpec.model_validate(self.get(f"/api/runs/{run_id}/spec"))
+    def status_of(self, path: str, *, key: str | None = None) -> int:
+        """The HTTP status ``GET path`` answers (as the user of ``key``); 0 if unreachable."""
+        try:
+            return self.client.get(path, headers=self._headers(key)).status_code
+        except httpx.HTTPError:
+            return 0
+
+    def load_replay(
+        self, run_id: str, max_points: int = MAX_REPLAY_POINTS, *, key: str | None = None
+    ) -> Replay:
+        """Fetch a run's spec and the columns a replay needs (as the user of
+        ``key``), and build the :class:`Replay`."""
+        record = self.get(f"/api/runs/{run_id}", key=key)
+        spec = ExperimentSpec.model_validate(self.get(f"/api/runs/{run_id}/spec", key=key))
         body = build_model(build_body(spec.body), spec.dt_s)
         columns = ["time", *qpos_columns(body)]
         if any(isinstance(s, PushSpec) for s in spec.stimuli):
             columns.append("push_force")
         traces = self.get(
-            f"/api/runs/{run_id}/traces", columns=",".join(columns), max_points=max_points
+            f"/api/runs/{run_id}/traces", key=key, columns=",".join(columns), max_points=max_points
         )
         return Replay.from_traces(run_id, spec, traces["data"], record.get("outcome", "completed"))
 

@@ -1,0 +1,181 @@
+"""The 3D viewer on a lab with auth on: it holds nobody's key, loads runs with
+the key each dashboard request carries, names only runs that key may read, and
+refuses requests without a valid key (or with one in the URL).
+
+A real ``python -m declab.server --auth on`` with the viewer (one 0.5 s run),
+driven over HTTP as the dashboard does, then in chromium with the user's key.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+from serverproc import child_env, free_port, launch, stop, tail
+
+pytest.importorskip("viser", reason="viser is not installed (pip install viser)")
+pytestmark = pytest.mark.timeout(300)
+
+SPEC = {
+    "name": "viewer-auth",
+    "duration_s": 0.5,
+    "seed": 1,
+    "stimuli": [{"protocol": "support_tilt_sine", "amplitude_deg": 1.0, "frequency_hz": 0.5}],
+}
+
+
+class SharedLab:
+    def __init__(self, root: Path) -> None:
+        self.data = root / "data"
+        self.port, self.viewer_port, self.control_port = free_port(), free_port(), free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.control = f"http://127.0.0.1:{self.control_port}"
+        self.log_path = root / "lab-auth.log"
+        self.keys: dict[str, str] = {}
+        self.proc: subprocess.Popen[bytes] | None = None
+
+    def create_key(self, user: str) -> str:
+        admin = [sys.executable, "-m", "declab.server.admin", "--data", str(self.data)]
+        out = subprocess.run(
+            [*admin, "create-key", user],
+            env=child_env(),
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        return out.stdout.strip()
+
+    def start(self) -> None:
+        self.data.mkdir(parents=True, exist_ok=True)
+        self.keys = {user: self.create_key(user) for user in ("alice", "bob")}
+        args = ["--host", "127.0.0.1", "--auth", "on", "--port", str(self.port)]
+        args += ["--viewer-port", str(self.viewer_port)]
+        args += ["--viewer-control-port", str(self.control_port), "--data", str(self.data)]
+        args += ["--workers", "1"]
+        ready = [self.url + "/api/health", self.control + "/health"]
+        self.proc = launch(args, self.log_path, ready, 90.0, self.log, poll_s=0.2)
+
+    def log(self) -> str:
+        return tail(self.log_path, 6000)
+
+    def headers(self, user: str) -> dict[str, str]:
+        return {"Authorization": f"Bearer {self.keys[user]}"}
+
+
+@pytest.fixture(scope="module")
+def shared(tmp_path_factory: pytest.TempPathFactory) -> Iterator[SharedLab]:
+    lab = SharedLab(tmp_path_factory.mktemp("viewer-auth"))
+    lab.start()
+    yield lab
+    stop(lab.proc)
+
+
+@pytest.fixture(scope="module")
+def run_id(shared: SharedLab) -> str:
+    with httpx.Client(base_url=shared.url, headers=shared.headers("alice"), timeout=30) as api:
+        created = api.post("/api/runs", json=SPEC).json()
+        deadline = time.monotonic() + 180
+        while api.get(f"/api/jobs/{created['job_id']}").json()["state"] != "done":
+            assert time.monotonic() < deadline, shared.log()
+            time.sleep(0.3)
+    return str(created["run_id"])
+
+
+def control(shared: SharedLab, method: str, user: str | None = None, **kw: Any) -> httpx.Response:
+    headers = kw.pop("headers", shared.headers(user) if user else {})
+    return httpx.request(method, shared.control + "/state", headers=headers, timeout=30, **kw)
+
+
+def test_the_viewer_needs_the_users_key(shared: SharedLab, run_id: str) -> None:
+    assert httpx.get(shared.control + "/health", timeout=10).status_code == 200
+    r = control(shared, "GET")
+    assert r.status_code == 401 and "API key" in r.json()["detail"]
+    assert r.headers["www-authenticate"] == "Bearer"
+    assert control(shared, "POST", json={"runs": [run_id]}).status_code == 401
+    wrong = {"Authorization": "Bearer dl_" + "0" * 16 + "_" + "x" * 43}
+    r = control(shared, "GET", headers=wrong)
+    assert r.status_code == 401 and "refused" in r.json()["detail"]
+    # a key in the URL is refused whoever sends it
+    key = shared.keys["alice"]
+    for query in (f"?api_key={key}", f"?x={key}", "?token=abc"):
+        r = httpx.get(shared.control + "/state" + query, headers=shared.headers("alice"))
+        assert r.status_code == 400 and "not accepted in URLs" in r.json()["detail"], query
+    # the preflight lets the dashboard (another origin) send the header
+    r = httpx.options(shared.control + "/state")
+    assert "Authorization" in r.headers["access-control-allow-headers"]
+
+
+def test_runs_load_with_the_callers_key_and_only_readable_ones_are_named(
+    shared: SharedLab, run_id: str
+) -> None:
+    r = control(shared, "POST", "alice", json={"runs": [run_id], "time": 0.2, "playing": False})
+    assert r.status_code == 200, r.text
+    state = r.json()
+    assert state["runs"] == [run_id] and state["duration"] > 0.4
+    assert "viewer-auth" in state["status"]
+    # bob may read alice's run (everyone reads across the lab): he sees it too
+    assert control(shared, "GET", "bob").json()["runs"] == [run_id]
+    missing = "run_" + "f" * 32
+    r = control(shared, "POST", "alice", json={"runs": [missing]})
+    assert r.status_code == 422 and missing in r.json()["detail"]
+    # the run is deleted: a key that asks afresh is no longer shown it
+    with httpx.Client(base_url=shared.url, headers=shared.headers("alice")) as api:
+        assert api.delete(f"/api/runs/{run_id}").status_code == 204
+    carol = shared.create_key("carol")
+    r = control(shared, "GET", headers={"Authorization": f"Bearer {carol}"})
+    assert r.status_code == 200, r.text
+    assert r.json()["runs"] == [] and "may not read" in r.json()["status"]
+    assert "viewer-auth" not in r.json()["status"]
+
+
+def test_the_dashboard_sends_its_key_to_the_viewer(
+    shared: SharedLab, browser: Any, tmp_path: Path
+) -> None:
+    with httpx.Client(base_url=shared.url, headers=shared.headers("bob"), timeout=30) as api:
+        created = api.post("/api/runs", json={**SPEC, "name": "viewer-auth-bob"}).json()
+        deadline = time.monotonic() + 180
+        while api.get(f"/api/jobs/{created['job_id']}").json()["state"] != "done":
+            assert time.monotonic() < deadline, shared.log()
+            time.sleep(0.3)
+    run = created["run_id"]
+    ctx = browser.new_context(viewport={"width": 1440, "height": 900})
+    key = shared.keys["bob"]
+    ctx.add_init_script(f"localStorage.setItem('declab.apiKey', {key!r});")
+    page = ctx.new_page()
+    page.set_default_timeout(60_000)
+    sent: list[tuple[str, str | None]] = []
+    page.on(
+        "request",
+        lambda req: (
+            sent.append((req.url, req.headers.get("authorization")))
+            if f":{shared.control_port}/" in req.url
+            else None
+        ),
+    )
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    try:
+        page.goto(f"{shared.url}/runs/{run}")
+        page.wait_for_selector("body[data-ready='1']")
+        page.locator("#viewer-frame").wait_for()
+        deadline = time.monotonic() + 60
+        while control(shared, "GET", "bob").json()["runs"] != [run]:
+            assert time.monotonic() < deadline, "the viewer never showed the run"
+            time.sleep(0.3)
+        page.wait_for_function(
+            "() => !document.body.innerText.includes('3D viewer:')"
+        )  # no error toast
+    finally:
+        ctx.close()
+    posts = [(url, auth) for url, auth in sent if url.endswith("/state")]
+    assert posts, "the dashboard never talked to the viewer"
+    assert all(auth == f"Bearer {key}" for _url, auth in posts)
+    assert all("dl_" not in url for url, _auth in sent)
+    assert errors == []
