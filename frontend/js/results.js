@@ -5,6 +5,7 @@
 import { download, get, saveBlob } from "./api.js";
 import { seriesColor } from "./colors.js";
 import { fmt, h, timeAgo, toast } from "./dom.js";
+import { likenessBand } from "./likeness.js";
 import { bodePlots, TracePlot } from "./plots.js";
 import { annotationPanel } from "./runs.js";
 import { columnUnit, metricDisplay } from "./units.js";
@@ -320,6 +321,7 @@ export class ResultsView {
     }
     if (tilt) notes.push("Dashed: human group means (the data set has no spread, so it is a line, not a band).");
     box.replaceChildren(...notes.map((n) => h("p", { class: "note" }, n)));
+    if (score && score.applicable) box.append(likenessBand(score));
     if (!curves.length) return;
     const holder = h("div", { class: "bode-plots" });
     box.append(holder);

@@ -9,6 +9,9 @@
   for; the allowed ranges it reads from ``/openapi.json``, the spec's schema);
 * ``GET /ui/reference-frf``: the shipped human reference FRF (gain, phase per
   segment and frequency), for the Bode plot's reference band;
+* ``GET /ui/human-likeness-scale``: a yardstick for the human-likeness score,
+  the score of one human condition's group mean against the other's reference
+  (eyes open against eyes closed, and the reverse);
 * ``index.html`` for the dashboard's own addresses (``/runs``, ``/runs/<id>``,
   ``/compare?runs=a,b``, ``/lessons``, ``/lessons/<id>``), so a shared or
   reloaded link opens the same view (the page reads its address);
@@ -18,12 +21,13 @@ It also adds the explanation of every spec field (:mod:`declab.field_docs`) to
 ``/openapi.json`` as the fields' ``description``: the form shows them on hover
 and focus, ``/docs`` shows the same words.
 
-The three ``/ui`` reads are data for the dashboard's controls and plots; they
+The ``/ui`` reads are data for the dashboard's controls and plots; they
 call the library's own functions, so nothing is copied into the frontend.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -35,7 +39,7 @@ from pydantic import ValidationError
 
 from declab.viewer.defaults import body_layout
 
-__all__ = ["FRONTEND_DIR", "VIEW_PATHS", "mount_frontend"]
+__all__ = ["FRONTEND_DIR", "VIEW_PATHS", "human_likeness_scale", "mount_frontend"]
 
 #: ``frontend/`` of a source checkout (``backend/declab/viewer/mount.py`` -> repo root).
 FRONTEND_DIR = Path(__file__).resolve().parents[3] / "frontend"
@@ -94,6 +98,10 @@ def mount_frontend(
             }
         return {"name": FREIBURG_REFERENCES[vision][1], "vision": vision, "segments": segments}
 
+    @app.get("/ui/human-likeness-scale", include_in_schema=False)
+    def ui_human_likeness_scale() -> dict[str, Any]:
+        return human_likeness_scale()
+
     index = root / "index.html"
 
     def view(rest: str = "") -> FileResponse:
@@ -119,6 +127,57 @@ def _describe_spec_fields(app: FastAPI) -> None:
         return app.openapi_schema
 
     app.openapi = openapi  # type: ignore[method-assign]
+
+
+@functools.cache
+def human_likeness_scale() -> dict[str, Any]:
+    """How far apart two human conditions are, in human-likeness units.
+
+    For each vision condition (the reference a trial is scored against), the
+    score the *other* condition's Freiburg group mean (1 deg PRTS) gets against
+    it, per segment and as the mean of the segments: a run scoring below it is
+    closer to the human mean than humans with the other vision condition are.
+    """
+    import numpy as np
+
+    from declab.analysis.frf import FrequencyResponse
+    from declab.analysis.reference import (
+        FREIBURG_REFERENCES,
+        human_likeness_by_segment,
+        load_reference,
+    )
+
+    refs = {vision: load_reference(vision=vision) for vision in FREIBURG_REFERENCES}
+
+    def as_frf(ref: Any) -> FrequencyResponse:
+        n = ref.frequencies.size
+        zero = np.zeros(n)
+        return FrequencyResponse(
+            frequencies=ref.frequencies,
+            frf=ref.frf,
+            coherence=np.full(n, np.nan),
+            gain_ci=np.zeros((2, n)),
+            phase_ci_deg=np.zeros((2, n)),
+            n_cycles=0,
+            input_power=zero,
+            output_power=zero,
+            cross_spectrum=zero.astype(complex),
+            n_averages=np.zeros(n, dtype=int),
+        )
+
+    scales: dict[str, Any] = {}
+    for vision, reference in refs.items():
+        other = next(v for v in refs if v != vision)
+        sims = {segment: as_frf(ref) for segment, ref in refs[other].items()}
+        scores = human_likeness_by_segment(sims, reference)
+        scales[vision] = {
+            "reference": FREIBURG_REFERENCES[vision][1],
+            "other": other,
+            "other_reference": FREIBURG_REFERENCES[other][1],
+            "segments": scores,
+            "mean": float(np.mean(list(scores.values()))),
+        }
+    return {"scales": scales}
 
 
 def _finite_list(values: Any) -> list[float | None]:
