@@ -37,6 +37,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from declab.server.jobs import Job, JobQueue
+from declab.server.previews import PreviewCache
 from declab.server.worker import (
     JobFunction,
     JobResult,
@@ -143,6 +144,7 @@ class Dispatcher:
         job_function: JobFunction = execute_job,
         poll_interval_s: float = 0.2,
         retry_delay_s: float = 30.0,
+        previews: PreviewCache | None = None,
     ) -> None:
         self.queue = queue
         self.catalog = catalog
@@ -153,6 +155,7 @@ class Dispatcher:
         self.job_function = job_function
         self.poll_interval_s = poll_interval_s
         self.retry_delay_s = retry_delay_s
+        self.previews = previews
         self._wake = threading.Event()
         self._stopping = threading.Event()
         self._thread: threading.Thread | None = None
@@ -388,6 +391,9 @@ class Dispatcher:
             # same run, so this one is dropped (rolled back).
             log.info("job %s attempt %s is stale; dropped", result.job_id, result.attempt)
             return
+        self.queue.notify_changed()
+        if result.preview is not None and self.previews is not None:
+            self.previews.put(result.preview)
         log.info("job %s attempt %s: %s", result.job_id, result.attempt, result.state)
 
     def _restart_executor(self) -> None:

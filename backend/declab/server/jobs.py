@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import re
 import sqlite3
+import threading
 import time
 import uuid
 from collections.abc import Sequence
@@ -189,6 +190,23 @@ class JobQueue:
     def __init__(self, db: Database, *, max_attempts: int = 3) -> None:
         self.db = db
         self.max_attempts = max_attempts
+        #: Bumped (and waiters woken) whenever this process ends a job, so a
+        #: follower (the SSE stream) hears of it at once instead of at its next poll.
+        self._changes = 0
+        self._changed = threading.Condition()
+
+    def notify_changed(self) -> None:
+        """Wake :meth:`wait_changed` callers (after a job's end was committed here)."""
+        with self._changed:
+            self._changes += 1
+            self._changed.notify_all()
+
+    def wait_changed(self, timeout_s: float) -> bool:
+        """Block until this process ends some job or ``timeout_s`` passes
+        (progress written by worker processes is not signalled: poll for it)."""
+        with self._changed:
+            start = self._changes
+            return self._changed.wait_for(lambda: self._changes != start, timeout_s)
 
     def create_schema(self) -> None:
         """Create the tables and indexes if they are missing, and add the columns

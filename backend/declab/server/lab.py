@@ -17,6 +17,7 @@ from declab.server.auth import ApiKeys, FailedAuthLimiter
 from declab.server.dispatcher import Dispatcher, ExecutorBackend, dask_backend, local_backend
 from declab.server.jobs import JobQueue
 from declab.server.presets import PresetLibrary
+from declab.server.previews import PreviewCache
 from declab.server.settings import Settings
 from declab.server.worker import JobFunction, execute_job
 from declab.store.catalog import RunCatalog
@@ -53,6 +54,8 @@ class Lab:
     #: Set once this (the server's) process has prepared the simulation for
     #: live sessions (:meth:`start` does it in a thread).
     prepared_here: threading.Event = field(default_factory=threading.Event)
+    #: Decimated previews of fresh runs (:mod:`declab.server.previews`).
+    previews: PreviewCache = field(default_factory=PreviewCache)
     #: The live sessions (built by the app; ``None`` in API-only labs).
     live: Any = None
 
@@ -100,6 +103,7 @@ class Lab:
                     store_precision=settings.store_precision,
                     job_function=job_function,
                     retry_delay_s=settings.disk_full_retry_s,
+                    previews=lab.previews,
                 )
         return lab
 

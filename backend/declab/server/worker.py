@@ -34,6 +34,7 @@ from typing import Any, Literal
 import pandas as pd
 
 from declab.server.jobs import JobQueue
+from declab.server.previews import Preview, make_preview
 from declab.spec import ExperimentSpec
 from declab.store.catalog import RunRecord
 from declab.store.flatten import flatten
@@ -96,6 +97,8 @@ class JobResult:
     record: RunRecord | None = None
     error: str | None = None
     timings: dict[str, float] = field(default_factory=dict)
+    #: The run decimated for a first plot (:mod:`declab.server.previews`), done jobs only.
+    preview: Preview | None = None
 
 
 #: The signature of a job function (injectable into the dispatcher for tests).
@@ -284,7 +287,7 @@ def execute_job(task: JobTask) -> JobResult:
         return JobResult(task.job_id, task.attempt, "failed", error=_public_error(task, exc))
 
     try:
-        record = _record(task, spec, trial)
+        record = _record(task, spec, trial, timings)
     except OSError as exc:
         if exc.errno in DISK_FULL_ERRNOS:
             log.warning(
@@ -309,8 +312,18 @@ def execute_job(task: JobTask) -> JobResult:
             "failed",
             error="storing the run failed: " + _public_error(task, exc),
         )
+    t_preview = time.perf_counter()
+    preview = make_preview(task.run_id, trial.data)
+    timings["preview_s"] = time.perf_counter() - t_preview
     timings["total_s"] = time.perf_counter() - t0
-    return JobResult(task.job_id, task.attempt, "done", record=record, timings=timings)
+    log.info(
+        "job %s timings: %s",
+        task.job_id,
+        " ".join(f"{k}={v * 1e3:.1f}ms" for k, v in timings.items()),
+    )
+    return JobResult(
+        task.job_id, task.attempt, "done", record=record, timings=timings, preview=preview
+    )
 
 
 def _public_error(task: JobTask, exc: BaseException) -> str:
@@ -329,10 +342,17 @@ def _public_error(task: JobTask, exc: BaseException) -> str:
     return text[:2_000]
 
 
-def _record(task: JobTask, spec: ExperimentSpec, trial: Trial) -> RunRecord:
+def _record(
+    task: JobTask, spec: ExperimentSpec, trial: Trial, timings: dict[str, float] | None = None
+) -> RunRecord:
+    """Analyse and store the trial; ``timings`` receives each stage's seconds
+    (``analysis_s``, ``write_s``: serialise, hash, fsync, rename; ``metrics_s``)."""
+    timings = timings if timings is not None else {}
     data, trial_metadata = trial.data, trial.metadata
     outcome, fall_time = trial.outcome, trial.fall_time
+    t0 = time.perf_counter()
     analysis = _analysis(trial)
+    timings["analysis_s"] = time.perf_counter() - t0
     versions = {**package_versions(), **_trial_versions(trial_metadata)}
     spec_json = spec.model_dump(mode="json")
     created_at = time.time()
@@ -350,9 +370,14 @@ def _record(task: JobTask, spec: ExperimentSpec, trial: Trial) -> RunRecord:
         "trial": trial_metadata,
         "analysis": analysis,
     }
+    t1 = time.perf_counter()
     stored = _store(task.store_uri, task.store_precision).write_checked(
         task.run_id, spec.protocol, data, file_metadata
     )
+    t2 = time.perf_counter()
+    timings["write_s"] = t2 - t1
+    metrics = _summary_metrics(data, analysis)
+    timings["metrics_s"] = time.perf_counter() - t2
     return RunRecord(
         run_id=task.run_id,
         job_id=task.job_id,
@@ -374,7 +399,7 @@ def _record(task: JobTask, spec: ExperimentSpec, trial: Trial) -> RunRecord:
         spec=spec_json,
         params=flatten(spec_json),
         tags=list(spec.tags),
-        metrics=_summary_metrics(data, analysis),
+        metrics=metrics,
     )
 
 

@@ -5,10 +5,20 @@ Routes validate, enqueue and read; they never simulate.
 
 from fastapi import APIRouter
 
-from declab.server.routes import compare, health, jobs, lessons, presets, runs, sweeps
+from declab.server.routes import (
+    compare,
+    health,
+    jobs,
+    lessons,
+    live,
+    presets,
+    preview,
+    runs,
+    sweeps,
+)
 
 __all__ = ["api_router"]
 
 api_router = APIRouter(prefix="/api")
-for module in (runs, jobs, sweeps, compare, presets, lessons, health):
+for module in (runs, preview, jobs, sweeps, compare, presets, lessons, health, live):
     api_router.include_router(module.router)

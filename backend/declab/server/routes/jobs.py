@@ -133,7 +133,8 @@ async def job_events(
                 last_sent = time.monotonic()
             if await request.is_disconnected():
                 return
-            await anyio.sleep(EVENT_POLL_S)
+            # woken at once when the server records a job's end
+            await anyio.to_thread.run_sync(lab.queue.wait_changed, EVENT_POLL_S)
 
     return StreamingResponse(
         stream(),

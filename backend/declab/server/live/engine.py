@@ -1,0 +1,437 @@
+"""One live trial, stepped in wall-clock chunks by the compiled fast loop.
+
+:func:`declab.simulate.simulate` prepares a whole trial and runs it to the end.
+A live trial is the same closed loop (the same :class:`~declab.fastloop.LoopSetup`,
+context block and MuJoCo control callback, so the same physics and controller
+bit for bit) prepared for a horizon of :attr:`LiveEngine.steps` steps and then
+advanced a few milliseconds at a time (:meth:`LiveEngine.advance`). What a
+student changes goes into the arrays the callback reads, ahead of the step
+that will use them:
+
+* controller fields (gains, thresholds, delays up to the ring buffers' length,
+  estimate switches): a controller is built from the changed spec and its
+  parameter block copied into the running one's (``P``, read at every control
+  step), passive stiffness and damping into the model;
+* pushes: force rows of the link's push channel from the next step on;
+* the platform: the commanded tilt/translation offset ramps to the hand's value
+  (raised cosine, :data:`HAND_RAMP_S`), written with its feed-forward velocity
+  and acceleration into the support drive's rows.
+
+:meth:`LiveEngine.trial` turns the recorded steps into an ordinary
+:class:`~declab.trial.Trial` (the same table builder as ``simulate``).
+"""
+
+from __future__ import annotations
+
+import math
+import platform
+from contextlib import ExitStack
+from typing import Any
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from declab.body.model import SupportDrive, build_model
+from declab.body.segments import SEGMENTS, segment_angle, segment_links
+from declab.dec.layout import STATUS_FELL, STATUS_OK
+from declab.experiment import build_body, build_controller, build_noise, build_stimulus
+from declab.fastloop import (
+    MAGIC,
+    STAGE,
+    X_K,
+    X_PENDING,
+    X_STATUS,
+    X_STOP,
+    LoopSetup,
+    _context,
+    _flush,
+    _installed,
+    unavailable_reason,
+)
+from declab.protocols.base import StimulusProfile
+from declab.sensors import NOISE_GENERATOR, SensorReader
+from declab.simulate import (
+    _column_names,
+    _install_passive,
+    _recording,
+    _set_points,
+    _table,
+)
+from declab.spec import ExperimentSpec
+from declab.trial import Trial
+from declab.units import deg
+from declab.version import __version__
+
+__all__ = ["HAND_RAMP_S", "LIVE_SETTABLE", "LiveEngine", "LiveError"]
+
+Array = NDArray[np.float64]
+
+#: A hand-set platform pose is reached over this long (raised cosine), s.
+HAND_RAMP_S = 0.5
+#: Spec paths a running session can change (others need a new session).
+LIVE_SETTABLE = ("controller.",)
+#: Limits of the hand-set platform pose (deg, cm) and of a push (N, s).
+MAX_HAND_TILT_DEG = 10.0
+MAX_HAND_TRANSLATION_CM = 20.0
+MAX_PUSH_N = 2_000.0
+MAX_PUSH_S = 5.0
+
+
+class LiveError(ValueError):
+    """A live command that cannot be applied; the message names the field and
+    what it allows."""
+
+
+class LiveEngine:
+    """A trial of ``spec`` that runs for up to ``horizon_s`` of simulated time,
+    advanced on demand."""
+
+    def __init__(self, spec: ExperimentSpec, horizon_s: float) -> None:
+        self.spec = spec
+        chain = build_body(spec.body)
+        self.chain = chain
+        dt = spec.dt_s
+        self.dt = dt
+        self.controller = build_controller(
+            spec.controller, chain, dt, True, vision=spec.vision == "open"
+        )
+        # A model of its own: passive gains set live must not reach other trials.
+        self.model = build_model(chain, dt)
+        reason = unavailable_reason(self.model)
+        if reason is not None:
+            raise LiveError(f"the live sandbox needs the fast loop, unavailable here: {reason}")
+        ratio = self.controller.dt / dt
+        every = round(ratio)
+        if every < 1 or abs(ratio - every) > 1e-9:
+            raise LiveError(f"controller.control_dt_s must be a whole multiple of dt_s = {dt}")
+        self.steps = steps = round(horizon_s / dt)
+        self.time = np.arange(steps, dtype=np.float64) * dt
+        stimulus = build_stimulus(list(spec.stimuli), chain)
+        profile = stimulus.sample(self.time) if stimulus is not None else None
+        self.profile = profile or StimulusProfile.zeros(self.time)
+        self.base = np.column_stack(
+            [self.profile.support_translation, self.profile.support_tilt]
+        ).astype(np.float64)
+        self.drive = SupportDrive(self.base.copy(), dt)
+        set_point, set_rate = _set_points(self.profile, chain, dt)
+        self.set_point = set_point
+        # One push channel per link (live pushes), spec pushes added to their link's.
+        n_links = len(chain.links)
+        self.push_force = np.zeros((steps, n_links))
+        self.push_height = np.array([0.5 * lk.length for lk in chain.links])
+        for push in self.profile.pushes:
+            slot = chain.link_index(push.link)
+            self.push_force[:, slot] += push.force
+            self.push_height[slot] = push.height
+        self.push_body = np.array([int(b) for b in self.model.body_ids], dtype=np.int64)
+        m = self.model.model
+        _install_passive(self.model, self.controller)
+        self.data = d = mujoco.MjData(m)
+        d.qpos[self.model.support_qpos] = self.base[0]
+        mujoco.mj_forward(m, d)
+        self.controller.reset()
+        reader = SensorReader(self.model)
+        self.names = _column_names(chain, self.profile, True)
+        self.noise = build_noise(spec.noise)
+        self.setup = LoopSetup(
+            model=self.model,
+            data=d,
+            controller=self.controller,
+            steps=steps,
+            every=every,
+            fall_angle=deg(spec.fall_angle_deg),
+            sensor_index=reader.index,
+            ft_index=reader.ankle_ft,
+            noise=self.noise.generator(spec.seed, chain.n, dt=self.controller.dt),
+            set_point=set_point,
+            set_rate=set_rate,
+            drive=self.drive,
+            push_force=self.push_force,
+            push_height=self.push_height,
+            push_body=self.push_body,
+            rec=_recording(self.model, self.names, steps),
+        )
+        self.ctx, self._keep, self._stage, self._rows = _context(self.setup)
+        # (translation m, tilt rad): the hand's offset ramps from `_hand_from`
+        # at step `_hand_k0` to `_hand_to`.
+        self._hand_from = np.zeros(2)
+        self._hand_to = np.zeros(2)
+        self._hand_k0 = 0
+        self._filled = 0  # drive rows written up to here
+        self._exit = ExitStack()
+        self._exit.enter_context(_installed())
+        self.setup.noise.fresh = False
+        userdata = d.userdata.view(np.int64)
+        userdata[0], userdata[1] = MAGIC, self.ctx.ctypes.data
+        self._userdata = userdata
+        self._closed = False
+        self._flushed = False
+        self._ramp = max(1, round(HAND_RAMP_S / dt))
+        self._links = [lk.name for lk in chain.links]
+        self._lengths = [lk.length for lk in chain.links]
+        self._segments = [(f"{seg}_angle_space", segment_links(chain, seg)) for seg in SEGMENTS]
+
+    # ------------------------------------------------------------ state
+    @property
+    def k(self) -> int:
+        """Steps simulated so far."""
+        return int(self.ctx[X_K])
+
+    @property
+    def sim_time(self) -> float:
+        """Simulated time, s."""
+        return self.k * self.dt
+
+    @property
+    def status(self) -> str:
+        """``running`` (steps left), ``fell``, ``unstable`` or ``full`` (the horizon)."""
+        if self.ctx[X_STOP] or int(self.ctx[X_STATUS]) != STATUS_OK:
+            return "fell" if int(self.ctx[X_STATUS]) == STATUS_FELL else "unstable"
+        return "full" if self.k >= self.steps else "running"
+
+    # ---------------------------------------------------------- stepping
+    def advance(self, n: int) -> int:
+        """Simulate up to ``n`` more steps (fewer at the horizon or after a
+        fall); returns how many were taken."""
+        if self._closed or self.status != "running":
+            return 0
+        n = min(n, self.steps - self.k)
+        if n <= 0:
+            return 0
+        self._fill_drive(self.k + n + 1)
+        before = self.k
+        m, d = self.model.model, self.data
+        mujoco.mj_step(m, d, n)
+        if any(d.warning[w].number for w in _DIVERGED):
+            self.ctx[X_STOP] = 1
+            if int(self.ctx[X_STATUS]) == STATUS_OK:
+                self.ctx[X_STATUS] = -1
+            self._userdata[1] = self.ctx.ctypes.data  # MuJoCo's reset zeroed it
+            self._userdata[0] = MAGIC
+        pending = int(self.ctx[X_PENDING])
+        if pending >= 0:
+            np.take(d.sensordata, self.setup.ft_index, out=self.setup.rec.ft[pending])
+            self.ctx[X_PENDING] = -1
+        return self.k - before
+
+    def _fill_drive(self, upto: int) -> None:
+        """Write the support drive's rows up to ``upto`` (exclusive): the
+        spec's profile plus the hand's ramped offset."""
+        start = max(self._filled, self.k)
+        upto = min(upto, self.steps)
+        if upto <= start:
+            return
+        lo = max(start - 1, 0)
+        ks = np.arange(lo, min(upto + 1, self.steps))
+        pos = self.base[ks] + self._hand(ks)
+        dt = self.dt
+        first = start - lo  # index of `start` in ks
+        for i in range(first, upto - lo):
+            k = int(ks[i])
+            prev = pos[i - 1] if i > 0 else pos[i]
+            nxt = pos[i + 1] if i + 1 < len(ks) else pos[i]
+            self.drive.position[k] = pos[i]
+            self.drive.velocity[k] = (pos[i] - prev) / dt
+            self.drive.acceleration[k] = (nxt - 2.0 * pos[i] + prev) / dt**2
+        self._filled = upto
+
+    def _hand(self, ks: NDArray[np.int64]) -> Array:
+        """The hand's (translation, tilt) offset at steps ``ks``, (len, 2)."""
+        s = np.clip((ks - self._hand_k0) / self._ramp, 0.0, 1.0)
+        w = 0.5 - 0.5 * np.cos(np.pi * s)
+        out: Array = self._hand_from + np.outer(w, self._hand_to - self._hand_from)
+        return out
+
+    # ---------------------------------------------------------- commands
+    def set_hand(self, tilt_deg: float | None, translation_cm: float | None) -> None:
+        """Move the platform by hand to ``tilt_deg`` / ``translation_cm`` (on top
+        of the spec's protocol), ramped over :data:`HAND_RAMP_S` from the next step."""
+        k = self.k
+        now = self._hand(np.array([k]))[0]
+        target = self._hand_to.copy()
+        if tilt_deg is not None:
+            _check("support.tilt_deg", tilt_deg, -MAX_HAND_TILT_DEG, MAX_HAND_TILT_DEG)
+            target[1] = math.radians(tilt_deg)
+        if translation_cm is not None:
+            _check(
+                "support.translation_cm",
+                translation_cm,
+                -MAX_HAND_TRANSLATION_CM,
+                MAX_HAND_TRANSLATION_CM,
+            )
+            target[0] = translation_cm / 100.0
+        self._hand_from, self._hand_to, self._hand_k0 = now, target, k
+        self._filled = k  # rewrite the rows ahead
+
+    def push(self, link: str, force_n: float, duration_s: float, height_m: float | None) -> None:
+        """A horizontal push on ``link`` from the next step on (N, s, m from the
+        link's proximal joint; default: its middle)."""
+        if link not in self._links:
+            raise LiveError(f"push.link = {link!r} is not a link of the body: {self._links}")
+        _check("push.force_n", force_n, -MAX_PUSH_N, MAX_PUSH_N)
+        _check("push.duration_s", duration_s, self.dt, MAX_PUSH_S)
+        slot = self._links.index(link)
+        if height_m is not None:
+            _check("push.height_m", height_m, 0.0, self._lengths[slot])
+            self.push_height[slot] = height_m
+        k0 = self.k
+        k1 = min(self.steps, k0 + max(1, round(duration_s / self.dt)))
+        self.push_force[k0:k1, slot] += force_n
+
+    def set_fields(self, spec: ExperimentSpec, paths: list[str]) -> None:
+        """Adopt ``spec``'s controller (its ``paths`` changed) from the next control step."""
+        for path in paths:
+            if not path.startswith(LIVE_SETTABLE):
+                raise LiveError(
+                    f"{path} cannot change while a session runs (live: controller.*); "
+                    "start a new session with it"
+                )
+        if spec.dt_s != self.spec.dt_s or spec.vision != self.spec.vision:
+            raise LiveError("dt_s and vision cannot change while a session runs")
+        new = build_controller(
+            spec.controller, self.chain, spec.dt_s, True, vision=spec.vision == "open"
+        )
+        a, b = self.controller.arrays, new.arrays
+        if new.dt != self.controller.dt:
+            raise LiveError("controller.control_dt_s cannot change while a session runs")
+        if b.P.shape != a.P.shape:
+            raise LiveError("the change alters the controller's layout; start a new session")
+        if b.B.shape[1] > a.B.shape[1]:
+            raise LiveError(
+                f"a delay that long needs a longer delay buffer than this session's "
+                f"({a.B.shape[1] - 1} control steps); start a new session with it"
+            )
+        a.P[:] = b.P  # read by the callback at its next control step
+        stiffness, damping = new.passive_coefficients()
+        m = self.model.model
+        joint_ids = [m.dof_jntid[v] for v in self.model.dof_adr]
+        m.jnt_stiffness[joint_ids] = stiffness
+        m.dof_damping[self.model.dof_adr] = damping
+        self.spec = spec
+
+    # ------------------------------------------------------------- frame
+    def frame(self) -> dict[str, float]:
+        """The body's pose now: ``time`` (s), support pose (rad, m), every
+        ``<link>_angle_space`` and segment angle (rad), joint angles (rad) and
+        active torques (N m), the push force (N)."""
+        d, model = self.data, self.model
+        sq = model.support_qpos
+        tilt = float(d.qpos[sq[1]])
+        out: dict[str, float] = {
+            "time": self.sim_time,
+            "support_tilt": tilt,
+            "support_translation": float(d.qpos[sq[0]]),
+        }
+        angle = tilt
+        link_angles: list[float] = []
+        for joint, link, adr, cadr in zip(
+            self.chain.joint_names, self._links, model.qpos_adr, model.joint_ctrl, strict=True
+        ):
+            q = float(d.qpos[adr])
+            angle += q
+            link_angles.append(angle)
+            out[f"{link}_angle_space"] = angle
+            out[f"{joint}_angle"] = q
+            out[f"{joint}_torque"] = float(d.ctrl[cadr])
+        for column, links in self._segments:
+            if column not in out:
+                out[column] = float(
+                    segment_angle(
+                        [np.array([link_angles[i]]) for i in links],
+                        [self._lengths[i] for i in links],
+                    )[0]
+                )
+        k = min(self.k, self.steps - 1)
+        out["push_force"] = float(self.push_force[k].sum())
+        return out
+
+    # -------------------------------------------------------------- end
+    def trial(self, metadata: dict[str, Any]) -> Trial:
+        """The steps simulated so far as an ordinary trial (its table has the
+        usual columns; ``support_*_command`` is what the platform was driven to)."""
+        self._finish_recording()
+        last = self.k
+        if last == 0:
+            raise LiveError("nothing was simulated yet")
+        rec = self.setup.rec
+        profile = StimulusProfile(
+            time=self.time[:last],
+            support_tilt=self.drive.position[:last, 1].copy(),
+            support_translation=self.drive.position[:last, 0].copy(),
+            set_points={j: v[:last] for j, v in self.profile.set_points.items()},
+        )
+        set_point = self.set_point[:last] if self.set_point.shape[0] > 1 else self.set_point
+        if set_point.shape[0] == 1 and profile.set_points:
+            set_point = np.repeat(set_point, last, axis=0)
+        data = _table(
+            self.model,
+            profile,
+            self.names,
+            rec.table[:, :last].copy(),
+            self.time[:last],
+            rec.ft[:last],
+            rec.units[:, :last],
+            set_point,
+            self.push_force[:last],
+            self.push_height,
+            self.push_body,
+        )
+        status = self.status
+        outcome = (
+            "fell" if status == "fell" else "unstable" if status == "unstable" else "completed"
+        )
+        meta: dict[str, Any] = {
+            "declab_version": __version__,
+            "mujoco_version": mujoco.__version__,
+            "numpy_version": np.__version__,
+            "python_version": platform.python_version(),
+            "controller": self.controller.describe(),
+            "noise": dict(vars(self.noise)),
+            "noise_generator": NOISE_GENERATOR,
+            "duration": last * self.dt,
+            "dt": self.dt,
+            "seed": int(self.spec.seed),
+            "engine": "fast",
+            "outcome": outcome,
+            "fall_time": (last - 1) * self.dt if outcome != "completed" else None,
+            "steps": last,
+        }
+        meta.update(metadata)
+        return Trial(data=data, metadata=meta)
+
+    def _finish_recording(self) -> None:
+        """Copy the last, partial staging block into the table (once)."""
+        if self._flushed:
+            return
+        self._flushed = True
+        last = self.k
+        _flush()(
+            self._stage,
+            self._rows,
+            self.setup.rec.table,
+            self.setup.rec.units,
+            last - last % STAGE,
+            last % STAGE,
+        )
+
+    def close(self) -> None:
+        """Detach from the control callback (the engine steps no more)."""
+        if self._closed:
+            return
+        self._finish_recording()
+        self._closed = True
+        self._userdata[:] = 0
+        self._exit.close()
+
+
+_DIVERGED = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+)
+
+
+def _check(name: str, value: float, lo: float, hi: float) -> None:
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not lo <= value <= hi:
+        raise LiveError(f"{name} = {value!r} is invalid: allowed a number in [{lo:g}, {hi:g}]")

@@ -1,0 +1,123 @@
+"""Decimated previews of fresh runs, kept in the server's memory.
+
+What a person looks at first is a plot of every column at screen resolution,
+not the 1 kHz file. The worker that simulated a run decimates it while the
+trial is still in its memory (:func:`make_preview`: every ``every``-th sample,
+about :data:`PREVIEW_POINTS` of them, float32) and hands it back with the job's
+result; the dispatcher keeps the last :data:`CACHE_RUNS` of them
+(:class:`PreviewCache`), so ``GET /api/runs/{id}/preview`` answers a just
+finished run without reading, verifying and decoding its Parquet file. Older
+runs are read from the store (verified against the catalog's checksum) once and
+then cached too.
+
+The binary form (``format=f32``) is a 4-byte little-endian header length, a
+UTF-8 JSON header (``run_id``, ``columns``, ``n_samples``, ``every``, ``rows``,
+``dtype: "<f4"``) and then each column's ``rows`` float32 values, column after
+column (little-endian): about 0.5 MB for a 50 s four-link run, against 2.1 MB of
+JSON that also costs about 70 ms to encode.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+import threading
+from collections import OrderedDict
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["CACHE_RUNS", "PREVIEW_POINTS", "Preview", "PreviewCache", "make_preview"]
+
+#: Samples per column of a preview (the dashboard plots at most this many).
+PREVIEW_POINTS = 2_000
+#: Previews kept in memory (about 0.5 MB each for a four-link run).
+CACHE_RUNS = 64
+
+
+@dataclass(frozen=True)
+class Preview:
+    """Every ``every``-th sample of every column of one run, float32 (C, rows)."""
+
+    run_id: str
+    n_samples: int
+    every: int
+    columns: list[str]
+    values: np.ndarray
+    #: Encoded answers, made on first use (``(format, columns) -> bytes``).
+    encoded: dict[tuple[str, tuple[str, ...]], bytes] = field(default_factory=dict, compare=False)
+
+    def select(self, wanted: Sequence[str]) -> list[str]:
+        """``time`` plus the wanted columns (all when none are named), in order."""
+        if not wanted:
+            return list(self.columns)
+        return ["time", *[c for c in dict.fromkeys(wanted) if c != "time"]]
+
+    def payload(self, fmt: str, wanted: Sequence[str]) -> bytes:
+        """The answer body for ``fmt`` (``json`` or ``f32``) and the columns."""
+        columns = self.select(wanted)
+        key = (fmt, tuple(columns))
+        cached = self.encoded.get(key)
+        if cached is not None:
+            return cached
+        index = [self.columns.index(c) for c in columns]
+        block = self.values[index]
+        head = {
+            "run_id": self.run_id,
+            "columns": columns,
+            "n_samples": self.n_samples,
+            "every": self.every,
+            "rows": int(block.shape[1]),
+        }
+        if fmt == "f32":
+            header = json.dumps({**head, "dtype": "<f4"}).encode()
+            body = struct.pack("<I", len(header)) + header + block.astype("<f4").tobytes()
+        else:
+            data = {
+                c: [None if v != v or v in (np.inf, -np.inf) else v for v in row.tolist()]
+                for c, row in zip(columns, block.astype(np.float64), strict=True)
+            }
+            body = json.dumps({**head, "data": data}).encode()
+        self.encoded[key] = body
+        return body
+
+
+def make_preview(run_id: str, data: pd.DataFrame, points: int = PREVIEW_POINTS) -> Preview:
+    """The preview of a run's table: every ``ceil(n / points)``-th row, float32."""
+    n = len(data)
+    every = max(1, -(-n // points))
+    numeric = [c for c in data.columns if pd.api.types.is_numeric_dtype(data[c].dtype)]
+    values = np.ascontiguousarray(data[numeric].to_numpy(dtype=np.float32)[::every].T)
+    return Preview(run_id, n, every, numeric, values)
+
+
+class PreviewCache:
+    """The last :data:`CACHE_RUNS` previews, by run id (thread-safe)."""
+
+    def __init__(self, max_runs: int = CACHE_RUNS) -> None:
+        self.max_runs = max_runs
+        self._items: OrderedDict[str, Preview] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def put(self, preview: Preview) -> None:
+        """Keep ``preview`` (replacing an older one of the same run)."""
+        with self._lock:
+            self._items[preview.run_id] = preview
+            self._items.move_to_end(preview.run_id)
+            while len(self._items) > self.max_runs:
+                self._items.popitem(last=False)
+
+    def get(self, run_id: str) -> Preview | None:
+        """The run's preview, if kept."""
+        with self._lock:
+            preview = self._items.get(run_id)
+            if preview is not None:
+                self._items.move_to_end(run_id)
+            return preview
+
+    def drop(self, run_id: str) -> None:
+        """Forget a run (deleted or replaced)."""
+        with self._lock:
+            self._items.pop(run_id, None)

@@ -1,0 +1,200 @@
+"""From "Run" to plotted traces: a real lab server against the same preset in process.
+
+Starts ``python -m declab.server`` on a fresh data root (one worker, no viewer),
+waits until ``/api/health`` says ready, and times, interleaved, ``--repeats``
+times:
+
+* **in process**: ``run_experiment(spec)`` of the preset in this (warm) process;
+* **REST**: ``POST /api/runs`` -> the job ends (the job's Server-Sent Events, as
+  the dashboard follows a run it launched) -> ``GET /api/runs/{id}/preview``
+  (every column decimated to about 2000 samples, float32 binary, from the
+  server's memory); also timed after it: ``GET /api/runs/{id}/traces?
+  max_points=2000`` (the same as JSON from the file, what the Results tab plots).
+
+The worker's own log line per job (``job ... timings: ...``) gives the parts:
+simulation, analysis, the run file's write (serialise, hash, fsync, rename) and
+metrics; the rest (queue pick-up, recording the catalog row, noticing the end,
+the trace answer) is measured from the client side. Also reported: the first run
+on the freshly started server (``first``), the trace answer alone, and the run
+file's size.
+
+    .venv/bin/python benchmarks/click_to_plot.py              # Fig. 3, 7 repeats
+    .venv/bin/python benchmarks/click_to_plot.py --repeats 3 --preset paper_fig4_trunk_lean
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "backend"))
+sys.path.insert(0, str(REPO / "tests"))
+
+from serverproc import child_env, free_port  # noqa: E402
+
+TIMINGS = re.compile(r"job (job_[0-9a-f]+) timings: (.*)")
+
+
+def start_server(data: Path, port: int, log_path: Path) -> subprocess.Popen[bytes]:
+    """The lab server as a child process (one worker, no viewer, auth off)."""
+    args = [sys.executable, "-m", "declab.server", "--port", str(port), "--data", str(data)]
+    args += ["--workers", "1", "--no-viewer", "--auth", "off"]
+    with open(log_path, "ab") as log:
+        return subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, env=child_env())
+
+
+def wait_ready(client: httpx.Client, timeout_s: float = 300.0) -> float:
+    """Seconds until ``/api/health`` answers ``ready``."""
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < timeout_s:
+        try:
+            if client.get("/api/health").json().get("ready", True):
+                return time.perf_counter() - t0
+        except httpx.HTTPError:
+            pass
+        time.sleep(0.05)
+    raise RuntimeError("the server did not get ready")
+
+
+def follow(client: httpx.Client, job_id: str) -> dict[str, Any]:
+    """The job's end, through its Server-Sent Events (as the dashboard does)."""
+    with client.stream("GET", f"/api/jobs/{job_id}/events", timeout=120) as events:
+        kind = ""
+        for line in events.iter_lines():
+            if line.startswith("event: "):
+                kind = line[7:]
+            elif line.startswith("data: ") and kind == "end":
+                job: dict[str, Any] = json.loads(line[6:])
+                return job
+    raise RuntimeError(f"no end event for {job_id}")
+
+
+def click_to_plot(client: httpx.Client, spec: dict[str, Any]) -> dict[str, float]:
+    """One REST round: submit, follow to the end, fetch decimated traces (s)."""
+    t0 = time.perf_counter()
+    created = client.post("/api/runs", json=spec)
+    created.raise_for_status()
+    t1 = time.perf_counter()
+    job = follow(client, created.json()["job_id"])
+    if job["state"] != "done":
+        raise RuntimeError(f"job ended {job['state']}: {job.get('error')}")
+    t2 = time.perf_counter()
+    preview = client.get(f"/api/runs/{job['run_id']}/preview", params={"format": "f32"})
+    preview.raise_for_status()
+    t3 = time.perf_counter()
+    traces = client.get(f"/api/runs/{job['run_id']}/traces", params={"max_points": 2000})
+    traces.raise_for_status()
+    t4 = time.perf_counter()
+    return {
+        "job_id": job["job_id"],  # type: ignore[dict-item]
+        "submit": t1 - t0,
+        "until_end": t2 - t1,
+        "preview": t3 - t2,
+        "total": t3 - t0,
+        "traces": t4 - t3,
+        "total_json": (t2 - t0) + (t4 - t3),
+        "queue_wait": (job["started_at"] or 0) - job["created_at"],
+        "preview_bytes": float(len(preview.content)),
+        "bytes": float(len(traces.content)),
+    }
+
+
+def worker_timings(log_path: Path) -> dict[str, dict[str, float]]:
+    """Per job, the worker's stage times from the server log (s)."""
+    out: dict[str, dict[str, float]] = {}
+    for line in log_path.read_text(errors="replace").splitlines():
+        match = TIMINGS.search(line)
+        if match:
+            parts = dict(p.split("=") for p in match.group(2).split())
+            out[match.group(1)] = {k: float(v.rstrip("ms")) / 1e3 for k, v in parts.items()}
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--preset", default="paper_fig3_tilt")
+    parser.add_argument("--repeats", type=int, default=7)
+    args = parser.parse_args()
+
+    from declab.experiment import run_experiment
+    from declab.spec import load_spec
+
+    spec_obj = load_spec(REPO / "experiments" / f"{args.preset}.toml")
+    spec = spec_obj.model_dump(mode="json")
+    run_experiment(spec_obj)  # warm this process
+    with tempfile.TemporaryDirectory() as tmp:
+        log_path = Path(tmp) / "server.log"
+        port = free_port()
+        t_start = time.perf_counter()
+        proc = start_server(Path(tmp) / "data", port, log_path)
+        try:
+            with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=60) as client:
+                ready = wait_ready(client)
+                ready_total = time.perf_counter() - t_start
+                first = click_to_plot(client, spec)
+                rounds: list[dict[str, float]] = []
+                local: list[float] = []
+                for _ in range(args.repeats):
+                    t0 = time.perf_counter()
+                    run_experiment(spec_obj)
+                    local.append(time.perf_counter() - t0)
+                    rounds.append(click_to_plot(client, spec))
+                run = client.get("/api/runs", params={"limit": 1}).json()["items"][0]
+        finally:
+            proc.terminate()
+            proc.wait(timeout=30)
+        stages = worker_timings(log_path)
+
+    def med(key: str) -> float:
+        return statistics.median(r[key] for r in rounds)
+
+    def med_stage(key: str) -> float:
+        return statistics.median(stages[str(r["job_id"])].get(key, 0.0) for r in rounds)
+
+    sim, total = med_stage("simulate_s"), med_stage("total_s")
+    analysis, write, metrics = med_stage("analysis_s"), med_stage("write_s"), med_stage("metrics_s")
+    rest = med("until_end") - total
+    print(
+        f"machine: nproc {os.cpu_count()}; preset {args.preset}; {args.repeats} repeats (medians)"
+    )
+    print(f"server start -> ready: {ready_total:.2f} s (health polled from launch: {ready:.2f} s)")
+    print(f"first run on the new server: {first['total']:.3f} s")
+    print(f"in process, run_experiment:  {statistics.median(local):.3f} s")
+    print(f"REST submit -> preview (f32): {med('total'):.3f} s")
+    print(f"REST submit -> traces (JSON): {med('total_json'):.3f} s")
+    ratios = [r["total"] / loc for r, loc in zip(rounds, local, strict=True)]
+    ratios_json = [r["total_json"] / loc for r, loc in zip(rounds, local, strict=True)]
+    print(
+        f"ratio REST / in process:     {statistics.median(ratios):.2f} with the binary preview "
+        f"(best {min(r['total'] for r in rounds) / min(local):.2f}), "
+        f"{statistics.median(ratios_json):.2f} with JSON traces"
+    )
+    print("where the REST time goes (s):")
+    print(f"  POST /api/runs (validate, queue)        {med('submit'):.3f}")
+    print(f"  queue pick-up (created -> started)      {med('queue_wait'):.3f}")
+    print(f"  worker: simulate                        {sim:.3f}")
+    print(f"  worker: analysis                        {analysis:.3f}")
+    print(f"  worker: write run file                  {write:.3f}")
+    print(f"  worker: metrics                         {metrics:.3f}")
+    print(f"  worker: preview                         {med_stage('preview_s'):.3f}")
+    print(f"  catalog row, job end, SSE notice        {rest - med('queue_wait'):.3f}")
+    mb, mbp = med("bytes") / 1e6, med("preview_bytes") / 1e6
+    print(f"  GET preview (f32, from memory)          {med('preview'):.3f}  ({mbp:.2f} MB)")
+    print(f"  GET traces (max_points=2000, JSON)      {med('traces'):.3f}  ({mb:.2f} MB)")
+    print(f"run file: {run['file_bytes'] / 1e6:.2f} MB for {run['n_samples']} samples")
+
+
+if __name__ == "__main__":
+    main()

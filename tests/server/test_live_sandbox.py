@@ -1,0 +1,145 @@
+"""The live sandbox: ``POST /api/live``, its WebSocket and ``/stop``.
+
+Short windows (seconds of wall time) on loopback, as CI runs them; the 60 s
+pacing figure is in ``benchmarks/live_sandbox.py``.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+
+from declab.server import create_app
+from declab.server.settings import Settings
+
+SPEC: dict[str, Any] = {
+    "name": "live-sandbox-test",
+    "duration_s": 10.0,
+    "seed": 1,
+    "body": {"chain": "humanoid"},
+    "stimuli": [{"protocol": "support_tilt_sine", "amplitude_deg": 1.0, "frequency_hz": 0.2}],
+}
+
+
+@pytest.fixture(scope="module")
+def client(tmp_path_factory: pytest.TempPathFactory) -> Iterator[TestClient]:
+    root: Path = tmp_path_factory.mktemp("live-sandbox")
+    settings = Settings(
+        data_root=root / "data",
+        presets_dir=root,
+        workers=0,
+        auth="off",
+        viewer=False,
+        live_max_sessions=2,
+        live_max_duration_s=120.0,
+    )
+    with TestClient(create_app(settings)) as c:
+        yield c
+
+
+def _create(client: TestClient, spec: dict[str, Any] = SPEC) -> str:
+    r = client.post("/api/live", json=spec)
+    assert r.status_code == 201, r.text
+    session_id: str = r.json()["session_id"]
+    return session_id
+
+
+def _frames(ws: Any, seconds: float) -> list[dict[str, Any]]:
+    """The frames a socket delivers during ``seconds`` of wall time."""
+    out: list[dict[str, Any]] = []
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        msg = ws.receive_json()
+        if msg["type"] == "frame":
+            msg["wall"] = time.monotonic()
+            out.append(msg)
+    return out
+
+
+def test_two_sessions_stream_30_frames_a_second_and_keep_pace(client: TestClient) -> None:
+    a, b = _create(client), _create(client)
+    # a third is over live_max_sessions = 2
+    third = client.post("/api/live", json=SPEC)
+    assert third.status_code == 429 and "live_max_sessions" in third.text
+    got: dict[str, list[dict[str, Any]]] = {}
+
+    def watch(sid: str) -> None:
+        with client.websocket_connect(f"/api/live/{sid}") as ws:
+            got[sid] = _frames(ws, 5.0)
+
+    threads = [threading.Thread(target=watch, args=(sid,)) for sid in (a, b)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=30)
+    for sid in (a, b):
+        frames = got[sid][5:]  # past the start-up
+        span_wall = frames[-1]["wall"] - frames[0]["wall"]
+        span_sim = frames[-1]["time"] - frames[0]["time"]
+        assert len(frames) / span_wall >= 30.0, (sid, len(frames), span_wall)
+        assert abs(span_sim / span_wall - 1.0) <= 0.02, (span_sim, span_wall)
+        assert {"time", "shank_angle_space", "thigh_angle_space", "hat_angle_space"} <= set(
+            frames[-1]
+        )
+    for sid in (a, b):
+        assert client.post(f"/api/live/{sid}/stop").status_code == 200
+
+
+def test_a_gain_set_over_the_socket_takes_effect_within_100_ms(client: TestClient) -> None:
+    sid = _create(client)
+    with client.websocket_connect(f"/api/live/{sid}") as ws:
+        _frames(ws, 0.5)
+        lab = client.app.state.lab  # type: ignore[attr-defined]
+        before = lab.live.get(sid).engine.controller.arrays.P.copy()
+        sent = time.monotonic()
+        ws.send_json({"set": {"controller.modules.ankle.kp_mgh": 2.5}})
+        ack = None
+        while True:
+            msg = ws.receive_json()
+            if msg["type"] == "ack":
+                ack = msg
+            if msg["type"] == "frame" and ack is not None and msg["applied"] >= ack["applied"]:
+                seen = time.monotonic()
+                break
+        assert seen - sent <= 0.1, seen - sent
+        session = lab.live.get(sid)
+        assert session.spec["controller"]["modules"]["ankle"]["kp_mgh"] == 2.5
+        # the parameter block the callback reads changed (ankle row only)
+        after = session.engine.controller.arrays.P
+        assert not np.array_equal(after[0], before[0]) and np.array_equal(after[1:], before[1:])
+        ws.send_json({"set": {"controller.modules.ankle.kp_mgh": 99}})
+        err = next(m for m in iter(ws.receive_json, None) if m["type"] == "error")
+        assert "kp_mgh" in err["detail"]
+        ws.send_json({"set": {"body.chain": "sip"}})
+        err = next(m for m in iter(ws.receive_json, None) if m["type"] == "error")
+        assert "body.chain" in err["detail"] and "cannot change" in err["detail"]
+        ws.send_json({"push": {"link": "hat", "force_n": 80, "duration_s": 0.2}})
+        ws.send_json({"support": {"tilt_deg": 2.0}})
+        ws.send_json({"speed": 2.0})
+        ws.send_json({"speed": 9})
+        kinds = []
+        while len(kinds) < 4:
+            msg = ws.receive_json()
+            if msg["type"] in ("ack", "error"):
+                kinds.append(msg.get("kind", msg.get("detail")))
+        assert kinds[:3] == ["push", "support", "speed"] and "speed" in kinds[3]
+        frames = _frames(ws, 0.6)
+        assert max(abs(f["push_force"]) for f in frames) in (0.0, 80.0)
+        assert frames[-1]["speed"] == 2.0
+    stopped = client.post(f"/api/live/{sid}/stop")
+    assert stopped.status_code == 200, stopped.text
+    run_id = stopped.json()["run_id"]
+    run = client.get(f"/api/runs/{run_id}").json()
+    assert run["protocol"] == "live" and run["n_samples"] > 500
+    traces = client.get(f"/api/runs/{run_id}/traces", params={"columns": "push_force"}).json()
+    assert max(traces["data"]["push_force"]) == pytest.approx(80.0)
+    events = client.get(f"/api/runs/{run_id}/spec").json()
+    assert events["controller"]["modules"]["ankle"]["kp_mgh"] == 2.5
+    assert client.post(f"/api/live/{sid}/stop").status_code == 404
