@@ -7,6 +7,7 @@ import { $, $$, fmt, h, toast } from "./dom.js";
 import { ExperimentForm, locToPath } from "./form.js";
 import { JobQueue } from "./queue.js";
 import { LessonsView } from "./lessons.js";
+import { mountLive } from "./live.js";
 import { ResultsView } from "./results.js";
 import { RunList } from "./runs.js";
 import { ViewerLink } from "./viewer.js";
@@ -428,6 +429,8 @@ async function init() {
     },
     onOpen: (runId, sweepId) => (sweepId ? openSweep(sweepId) : openRun(runId)),
   });
+
+  app.live = mountLive($("#live"), { readSpec: () => app.form.readSpec(), onRun: (runId) => openRun(runId) });
 
   setupTabs();
   $("#api-key").value = apiKey();
