@@ -1,6 +1,7 @@
 """From "Run" to plotted traces: a real lab server against the same preset in process.
 
-Starts ``python -m declab.server`` on a fresh data root (one worker, no viewer),
+Starts ``python -m declab.server`` on a fresh data root (one worker, no viewer,
+compact run files: ``DECLAB_STORE_PRECISION=compact``),
 waits until ``/api/health`` says ready, and times, interleaved, ``--repeats``
 times:
 
@@ -52,7 +53,8 @@ def start_server(data: Path, port: int, log_path: Path) -> subprocess.Popen[byte
     args = [sys.executable, "-m", "declab.server", "--port", str(port), "--data", str(data)]
     args += ["--workers", "1", "--no-viewer", "--auth", "off"]
     with open(log_path, "ab") as log:
-        return subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, env=child_env())
+        env = child_env(DECLAB_STORE_PRECISION="compact")
+        return subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, env=env)
 
 
 def wait_ready(client: httpx.Client, timeout_s: float = 300.0) -> float:

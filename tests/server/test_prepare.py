@@ -3,21 +3,29 @@ workers (and itself) before ``/api/health`` reports ready."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import time
 from pathlib import Path
 
 from fastapi.testclient import TestClient
 
-from declab.cli import main as cli_main
 from declab.server import create_app
 from declab.server.settings import Settings
 
-from .conftest import short_spec, wait_for_jobs
+from .conftest import short_spec, subprocess_env, wait_for_jobs
 
 
-def test_declab_prepare_reports_its_stages(capsys) -> None:  # type: ignore[no-untyped-def]
-    assert cli_main(["prepare"]) == 0
-    out = capsys.readouterr().out
+def test_declab_prepare_reports_its_stages() -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "declab.cli", "prepare"],
+        env=subprocess_env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    out = proc.stdout
     assert "preparing the controller" in out and "controller ready" in out
     assert "numba cache:" in out
 

@@ -168,6 +168,7 @@ class Dispatcher:
         self._warm_pids: set[int] = set()
         self._warm_deadline = 0.0
         self.warm_up_s: float | None = None
+        self._preparing = False  # until every worker answered its warm-up ping
         self._started = 0.0
 
     # --------------------------------------------------------- lifecycle
@@ -179,6 +180,7 @@ class Dispatcher:
         self._started = time.monotonic()
         if self.backend.warm:
             self._warm_deadline = self._started + WARM_UP_LIMIT_S
+            self._preparing = True
             self._ping(self._capacity)
         self._thread = threading.Thread(target=self._loop, name="declab-dispatcher", daemon=True)
         self._thread.start()
@@ -206,7 +208,7 @@ class Dispatcher:
     def preparing(self) -> str | None:
         """What the workers are still doing before the first job can start at
         once (``None``: ready)."""
-        if not self._warming:
+        if not self._preparing:
             return None
         return (
             f"preparing the controller... ({len(self._warm_pids)} of {self._capacity} "
@@ -221,7 +223,8 @@ class Dispatcher:
             try:
                 future = self._executor.submit(warm_worker)
             except Exception:  # a broken pool: the jobs' own path restarts it
-                log.exception("warm-up ping could not be sent")
+                log.exception("warm-up ping could not be sent; not waiting for the workers")
+                self._preparing = False  # new workers still prepare before their first job
                 return
             future.add_done_callback(self._on_done)
             self._warming.append(future)
@@ -229,10 +232,10 @@ class Dispatcher:
     def _check_warm(self) -> None:
         """Collect answered pings; ping again until every worker answered
         (a warm worker may answer several pings while another still prepares)."""
-        if not self._warming:
+        if not self._preparing:
             return
         done = [f for f in self._warming if f.done()]
-        if not done:
+        if self._warming and not done:
             return
         for future in done:
             self._warming.remove(future)
@@ -251,6 +254,7 @@ class Dispatcher:
             self._ping(1)
             return
         self.warm_up_s = time.monotonic() - self._started
+        self._preparing = False
         log.info("workers ready in %.1f s (%d prepared)", self.warm_up_s, len(self._warm_pids))
 
     def _on_done(self, _future: cf.Future[Any]) -> None:

@@ -132,10 +132,11 @@ class Settings(BaseSettings):
         "after this many seconds, without using up an attempt",
     )
     store_precision: Literal["compact", "exact"] = Field(
-        default="compact",
-        description="compact: float columns (all but time) on a grid below each column's "
-        "peak, stored as float32, error < peak * 2**-17 (a 50 s four-link run: about "
-        "2.5 MB instead of 15 MB); exact: float64 bit for bit",
+        default="exact",
+        description="exact (default): float64 bit for bit, so a run read back through the "
+        "client equals the local run; compact: float columns (all but time) on a grid "
+        "below each column's peak, stored as float32, error < peak * 2**-17 (a 50 s "
+        "four-link run: about 2.5 MB instead of 15 MB)",
     )
     live_max_sessions: int = Field(
         default=4,

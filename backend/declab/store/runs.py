@@ -16,8 +16,9 @@ lists and :meth:`RunStore.remove_partial_files` deletes at start-up. On object
 stores (``s3://...``) the file is serialised in memory and uploaded in one
 request, which the store makes visible only once complete.
 
-Precision. A store opened with ``precision="compact"`` (the lab server's
-default, :attr:`declab.server.settings.Settings.store_precision`) keeps every
+Precision. A store opened with ``precision="compact"`` (the lab server with
+``DECLAB_STORE_PRECISION=compact``, :attr:`declab.server.settings.Settings.store_precision`;
+the default stays ``exact``, which the client's bit-identical trials rely on) keeps every
 float column except ``time`` on a power-of-two grid below the column's own peak
 and stores it as float32 (:func:`compact_frame`): each stored value differs
 from the simulated one by at most ``step / 2 < peak * 2**-17`` (about 7.6e-6 of

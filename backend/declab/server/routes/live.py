@@ -33,12 +33,14 @@ import anyio
 from fastapi import APIRouter, HTTPException, Path, Request, WebSocket, WebSocketDisconnect, status
 from pydantic import BaseModel
 
+from declab.errors import ParameterError
 from declab.server.deps import (
     CurrentUser,
     LabDep,
     RawBody,
     error_responses,
     forbid_unless_owner,
+    invalid,
     not_found,
 )
 from declab.server.lab import Lab
@@ -123,8 +125,8 @@ async def create_session(
         raise HTTPException(
             status.HTTP_429_TOO_MANY_REQUESTS, str(exc), headers={"Retry-After": "30"}
         ) from None
-    except LiveError as exc:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, str(exc)) from None
+    except (LiveError, ParameterError) as exc:
+        raise invalid(("body",), str(exc)) from None
     sid = session.session_id
     return LiveCreated(
         session_id=sid,
