@@ -1,38 +1,48 @@
 # DEC Lab server image.
 #   docker build -t declab .
-#   docker run -p 8000:8000 -v declab-data:/data declab
-# The install step is scripts/install-server.sh, which .ci/run also runs (in a fresh
-# virtual environment), so CI proves it without a Docker engine.
-FROM python:3.11-slim
+#   docker run -p 8000-8002:8000-8002 -v declab-data:/data declab
+# The install step is scripts/install-server.sh (at the versions pinned in
+# requirements/constraints.txt), which .ci/run also runs in a fresh virtual environment.
+# scripts/ci-docker.sh builds this image on a local Debian base with podman and runs it
+# (health, API key, the Fig. 3 preset over REST, a restart): BASE is any image with
+# python3 (3.11+), its venv module and pip.
+ARG BASE=python:3.11-slim
+FROM ${BASE}
 
 ENV PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
     PIP_NO_CACHE_DIR=1 \
     PIP_DISABLE_PIP_VERSION_CHECK=1 \
-    NUMBA_CACHE_DIR=/tmp/numba-cache \
-    DECLAB_PRESETS_DIR=/app/experiments \
-    DECLAB_FRONTEND_DIR=/app/frontend
+    NUMBA_CACHE_DIR=/opt/declab/numba-cache \
+    DECLAB_PORT=8000 \
+    PATH=/opt/declab/venv/bin:$PATH
 
 RUN useradd --create-home --uid 10001 declab
 
-WORKDIR /app
-COPY pyproject.toml README.md ./
-COPY requirements ./requirements
-COPY backend ./backend
-COPY experiments ./experiments
-COPY frontend ./frontend
-COPY scripts ./scripts
-RUN bash scripts/install-server.sh python
+# DEC Lab in its own virtual environment (a distribution's python3 refuses system-wide
+# pip installs). The dashboard, presets and lessons ship inside the package, so the
+# source tree is removed after the install.
+COPY . /tmp/declab-src
+RUN python3 -m venv /opt/declab/venv \
+    && bash /tmp/declab-src/scripts/install-server.sh /opt/declab/venv/bin/python \
+    && rm -rf /tmp/declab-src
+
+# install-server.sh ran `declab prepare`: numba's compiled controller is in the image
+# ($NUMBA_CACHE_DIR, readable and writable by the server's user), so no job waits for a
+# compile (scripts/ci-docker.sh checks that the first run compiles nothing).
+RUN test -n "$(find "$NUMBA_CACHE_DIR" -name '*.nbi' -print -quit)" \
+    || { echo "no compiled controller in $NUMBA_CACHE_DIR"; exit 1; }
 
 RUN mkdir -p /data && chown declab:declab /data
 USER declab
+WORKDIR /home/declab
 VOLUME ["/data"]
-# API + dashboard on 8000, the viser 3D viewer on 8001 and its sync endpoint on 8002.
+# API + dashboard on $DECLAB_PORT (8000), the viser 3D viewer on +1 and its sync endpoint on +2.
 EXPOSE 8000 8001 8002
 
 # Bound to 0.0.0.0, the server requires API keys (create one with
 #   docker exec <container> python -m declab.server.admin create-key USER --data /data).
-HEALTHCHECK --interval=30s --timeout=5s --start-period=30s --retries=3 \
-    CMD ["python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/api/health', timeout=4)"]
+HEALTHCHECK --interval=30s --timeout=5s --start-period=60s --retries=3 \
+    CMD ["python", "-c", "import os, urllib.request; urllib.request.urlopen('http://127.0.0.1:%s/api/health' % os.environ.get('DECLAB_PORT', '8000'), timeout=4)"]
 
-CMD ["declab", "serve", "--host", "0.0.0.0", "--port", "8000", "--data", "/data"]
+CMD ["sh", "-c", "exec declab serve --host 0.0.0.0 --port \"$DECLAB_PORT\" --data /data"]

@@ -17,7 +17,7 @@ x-image: &image
 services:
   lab:
     <<: *image
-    ports:
+    ports:             # every port the lab serves on (DECLAB_PORT, +1, +2 in the container)
       - "8000:8000"   # API + dashboard
       - "8001:8001"   # 3D viewer
       - "8002:8002"   # viewer sync
@@ -32,6 +32,10 @@ services:
     <<: *image
     profiles: ["dask"]
     command: ["dask", "scheduler", "--host", "0.0.0.0", "--port", "8786"]
+    # The lab and the workers reach the scheduler (8786) inside the compose network; it
+    # runs whatever it is sent, so it is not published. Its dashboard is, on this host only.
+    ports:
+      - "127.0.0.1:8787:8787"   # Dask dashboard
     healthcheck:
       disable: true
 

@@ -62,7 +62,10 @@ def test_every_install_script_uses_the_constraints() -> None:
         assert installs, f"{script} installs no DEC Lab"
         for line in installs:
             assert "-c " in line and "constraints" in line, f"{script}: {line.strip()}"
-    assert "COPY requirements" in (ROOT / "Dockerfile").read_text()
+    dockerfile = (ROOT / "Dockerfile").read_text()
+    assert "scripts/install-server.sh" in dockerfile and "COPY . " in dockerfile
+    ignored = (ROOT / ".dockerignore").read_text().split()
+    assert not {"requirements", "requirements/", "scripts", "pyproject.toml"} & set(ignored)
 
 
 # --- the data shipped inside the package ----------------------------------------------
@@ -267,3 +270,18 @@ def test_declab_presets_refuses_a_missing_or_empty_folder_and_names_bad_files(
     assert proc.returncode == 1
     assert [line.split()[0] for line in proc.stdout.splitlines()] == ["paper_fig3_tilt"]
     assert f"declab: error: {mixed / 'zz_bad.toml'}: duration_s: " in proc.stderr
+
+
+# --- the image ------------------------------------------------------------------------
+
+
+def test_the_image_base_is_an_argument_and_compose_publishes_every_lab_port() -> None:
+    """The container itself is proven by scripts/ci-docker.sh (in .ci/run)."""
+    lines = (ROOT / "Dockerfile").read_text().splitlines()
+    code = [ln for ln in lines if ln.strip() and not ln.startswith("#")]
+    assert code[:2] == ["ARG BASE=python:3.11-slim", "FROM ${BASE}"], code[:2]
+    assert "EXPOSE 8000 8001 8002" in code
+    compose = (ROOT / "compose.yaml").read_text()
+    for port in (8000, 8001, 8002):  # API + dashboard, 3D viewer, viewer sync
+        assert f'"{port}:{port}"' in compose, port
+    assert "bash scripts/ci-docker.sh" in (ROOT / ".ci" / "run").read_text()
