@@ -72,6 +72,28 @@ export async function request(method, path, body) {
 }
 
 export const get = (path, query) => request("GET", withQuery(path, query));
+
+/** GET a binary answer as an ArrayBuffer (errors as `request` reports them). */
+export async function getBinary(path, query) {
+  let response;
+  try {
+    response = await fetch(withQuery(path, query), { headers: headers() });
+  } catch (err) {
+    throw new ApiError(0, `the lab server is not reachable (${err.message})`);
+  }
+  if (!response.ok) {
+    let detail = `HTTP ${response.status}`;
+    try {
+      const payload = await response.json();
+      if (typeof payload?.detail === "string") detail = payload.detail;
+      else if (Array.isArray(payload?.detail)) detail = payload.detail[0]?.msg || detail;
+    } catch {
+      // not JSON: keep the status
+    }
+    throw new ApiError(response.status, detail);
+  }
+  return response.arrayBuffer();
+}
 export const post = (path, body) => request("POST", path, body);
 
 /** Download a URL of this server as a file (sends the API key, so no plain link). */

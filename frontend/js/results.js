@@ -2,7 +2,7 @@
 // traces (platform, segments in space, COM, joint angles, torques by source,
 // estimates against true values, push force) and the Bode plot.
 
-import { download, get, saveBlob } from "./api.js";
+import { download, get, getBinary, saveBlob } from "./api.js";
 import { seriesColor } from "./colors.js";
 import { fmt, h, timeAgo, toast } from "./dom.js";
 import { likenessBand } from "./likeness.js";
@@ -10,8 +10,45 @@ import { bodePlots, TracePlot } from "./plots.js";
 import { annotationPanel } from "./runs.js";
 import { columnUnit, metricDisplay } from "./units.js";
 
-/** Samples fetched per trace group (60 s at 1 kHz -> every 4th sample). */
+/** Samples fetched per trace group from `/traces` (older servers without `/preview`). */
 export const TRACE_POINTS = 15000;
+
+/**
+ * Decode a binary preview (`GET /api/runs/{id}/preview`, format f32): a 4-byte
+ * little-endian header length, a JSON header (`columns`, `rows`, `every`,
+ * `n_samples`) and each column's `rows` little-endian float32 values in turn.
+ * Answers `{columns, data, every, n_samples}` like a `/traces` answer, each
+ * column a Float64Array (non-finite values as NaN, which the plots leave as gaps).
+ */
+export function decodePreview(buffer) {
+  const view = new DataView(buffer);
+  if (buffer.byteLength < 4) throw new Error("the preview answer is empty");
+  const headLength = view.getUint32(0, true);
+  const head = JSON.parse(new TextDecoder().decode(new Uint8Array(buffer, 4, headLength)));
+  const rows = head.rows;
+  const start = 4 + headLength;
+  if (buffer.byteLength !== start + head.columns.length * rows * 4) {
+    throw new Error(`the preview answer has ${buffer.byteLength} bytes, not the ${start + head.columns.length * rows * 4} its header announces`);
+  }
+  const data = {};
+  head.columns.forEach((c, k) => {
+    const col = new Float64Array(rows);
+    const base = start + k * rows * 4;
+    for (let i = 0; i < rows; i++) col[i] = view.getFloat32(base + 4 * i, true);
+    data[c] = col;
+  });
+  return { columns: head.columns, data, every: head.every, n_samples: head.n_samples };
+}
+
+/** A run's preview (every column at about 2000 samples), or null where the server has none. */
+export async function loadPreview(runId) {
+  try {
+    return decodePreview(await getBinary(`/api/runs/${runId}/preview`, { format: "f32" }));
+  } catch (err) {
+    if (err.status === 0) throw err; // the server is not reachable: /traces would not be either
+    return null; // an older server or run: fall back to /traces
+  }
+}
 
 const SOURCES = ["servo", "passive", "tilt", "gravity", "acceleration", "contact"];
 const ESTIMATES = ["tilt", "gravity", "acceleration", "contact"];
@@ -119,26 +156,38 @@ export class ResultsView {
     this.runId = runId;
     this._clear();
     this.root.replaceChildren(h("p", { class: "hint" }, "Loading the run…"));
-    let record, probe;
+    let record, preview, columns;
     try {
-      [record, probe] = await Promise.all([get(`/api/runs/${runId}`), get(`/api/runs/${runId}/traces`, { max_points: 2 })]);
+      // One binary request draws every plot; /traces only where no preview exists.
+      [record, preview] = await Promise.all([get(`/api/runs/${runId}`), loadPreview(runId)]);
+      columns = preview ? preview.columns : (await get(`/api/runs/${runId}/traces`, { max_points: 2 })).columns;
     } catch (err) {
       this.root.replaceChildren(h("p", { class: "error" }, `Cannot open ${runId}: ${err.message}`));
       return;
     }
     if (this.runId !== runId) return;
     this.record = record;
-    this.columns = probe.columns;
+    this.preview = preview;
+    this.columns = columns;
     this.onOpened(record);
     this.root.replaceChildren(
       this._header(record),
-      h("div", { class: "cards", id: "trace-cards" }),
+      h("p", { class: "hint", id: "trace-source" }, this._sourceNote(preview, record)),
+      h("div", { class: "cards", id: "trace-cards", "data-source": preview ? "preview" : "traces" }),
       h("section", { class: "card", "aria-labelledby": "bode-title" }, h("h3", { id: "bode-title" }, "Frequency response (Bode)"), h("div", { id: "bode" })),
       this._metrics(record),
     );
     await this._drawTraces();
     this._drawBode();
     if (this.viewer.available) this.viewer.show([runId]).catch((err) => toast(`3D viewer: ${err.message}`, "error"));
+  }
+
+  _sourceNote(preview, record) {
+    if (preview && preview.every > 1) {
+      return `Plots show one sample in ${preview.every} (${preview.data.time.length} of ${preview.n_samples}); the CSV and Parquet downloads have them all.`;
+    }
+    if (preview) return `Plots show all ${preview.n_samples} samples.`;
+    return `Plots show up to ${TRACE_POINTS} of ${record.n_samples ?? "the"} samples per trace.`;
   }
 
   _header(r) {
@@ -215,7 +264,7 @@ export class ResultsView {
     await Promise.all(
       cards.map(async ({ g, plot }) => {
         try {
-          const traces = await get(`/api/runs/${runId}/traces`, { columns: g.columns.join(","), max_points: TRACE_POINTS });
+          const traces = this.preview || (await get(`/api/runs/${runId}/traces`, { columns: g.columns.join(","), max_points: TRACE_POINTS }));
           if (this.runId !== runId) return;
           this._plotGroup(g, plot, traces);
         } catch (err) {

@@ -1,0 +1,105 @@
+"""chromium: the Results view plots a run from its binary preview
+(``GET /api/runs/{id}/preview``, float32) in one request, decodes it to the
+same values as the JSON form, and falls back to ``/traces`` where a server has
+no preview (an older server: the route answers 404)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+
+pytestmark = pytest.mark.timeout(180)
+
+SPEC = {
+    "name": "preview-e2e",
+    "duration_s": 3.0,
+    "tags": ["preview-e2e"],
+    "stimuli": [{"protocol": "support_tilt_sine", "amplitude_deg": 2, "frequency_hz": 0.5}],
+}
+
+
+@pytest.fixture(scope="module")
+def run_id(lab: Any) -> str:
+    with lab.api() as api:
+        created = api.post("/api/runs", json=SPEC).json()
+        deadline = time.monotonic() + 120
+        while api.get(f"/api/jobs/{created['job_id']}").json()["state"] != "done":
+            assert time.monotonic() < deadline, "the run did not finish"
+            time.sleep(0.2)
+    return str(created["run_id"])
+
+
+@pytest.fixture()
+def page(browser: Any) -> Iterator[Any]:
+    context = browser.new_context(viewport={"width": 1440, "height": 1000})
+    page = context.new_page()
+    page.set_default_timeout(60_000)
+    requests: list[str] = []
+    errors: list[str] = []
+    page.on("request", lambda r: requests.append(r.url))
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.requests, page.errors = requests, errors  # type: ignore[attr-defined]
+    yield page
+    context.close()
+
+
+def _open(page: Any, lab: Any, run_id: str) -> None:
+    page.goto(f"{lab.url}/runs/{run_id}")
+    page.wait_for_function(
+        "() => document.querySelectorAll('#trace-cards .plot canvas').length >= 3"
+    )
+
+
+def test_results_are_drawn_from_the_binary_preview(page: Any, lab: Any, run_id: str) -> None:
+    _open(page, lab, run_id)
+    assert page.locator("#trace-cards").get_attribute("data-source") == "preview"
+    urls = page.requests  # type: ignore[attr-defined]
+    assert sum(f"/api/runs/{run_id}/preview" in u for u in urls) == 1
+    assert not any(f"/api/runs/{run_id}/traces" in u for u in urls), urls
+    note = page.locator("#trace-source").inner_text()
+    # 3 s at 1 kHz: every 2nd sample kept
+    assert "one sample in 2" in note and "(1500 of 3000)" in note
+    samples = page.locator("#trace-cards .plot").first.get_attribute("data-samples")
+    assert samples == "1500"
+    assert page.errors == []  # type: ignore[attr-defined]
+
+
+def test_the_decoded_preview_matches_its_json_form(page: Any, lab: Any, run_id: str) -> None:
+    _open(page, lab, run_id)
+    result = page.evaluate(
+        """async (runId) => {
+        const { loadPreview } = await import('/js/results.js');
+        const bin = await loadPreview(runId);
+        const json = await (await fetch(`/api/runs/${runId}/preview?format=json`)).json();
+        let worst = 0, count = 0;
+        for (const c of json.columns) {
+          json.data[c].forEach((v, i) => {
+            const w = bin.data[c][i];
+            const tol = 1e-6 * Math.max(1, Math.abs(v));
+            const same = v === null ? Number.isNaN(w) : Math.abs(w - v) <= tol;
+            if (!same) worst++;
+            count++;
+          });
+        }
+        return { worst, count, columns: bin.columns.length, jsonColumns: json.columns.length,
+                 rows: bin.data.time.length, every: bin.every, n: bin.n_samples };
+    }""",
+        run_id,
+    )
+    assert result["columns"] == result["jsonColumns"] > 20
+    assert result["rows"] == 1500 and result["every"] == 2 and result["n"] == 3000
+    assert result["count"] > 20 * 1500 and result["worst"] == 0, result
+
+
+def test_without_a_preview_the_traces_are_read_instead(page: Any, lab: Any, run_id: str) -> None:
+    page.route("**/preview*", lambda route: route.fulfill(status=404, body='{"detail":"no"}'))
+    _open(page, lab, run_id)
+    assert page.locator("#trace-cards").get_attribute("data-source") == "traces"
+    urls = page.requests  # type: ignore[attr-defined]
+    assert any(f"/api/runs/{run_id}/traces" in u for u in urls)
+    assert page.locator("#trace-cards .plot").first.get_attribute("data-samples") == "3000"
+    assert "up to 15000" in page.locator("#trace-source").inner_text()
+    assert page.errors == []  # type: ignore[attr-defined]
