@@ -6,11 +6,15 @@ sweep (:class:`SweepHandle`). Both wait with a progress bar, cancel, report a
 Waiting polls the server (every 0.2 s at first, then up to every 2 s): a
 poll is an ordinary GET, so it is retried across a server restart and
 nothing is lost if the client is interrupted (the job keeps running; attach
-to it again with :meth:`declab.client.Lab.attach`).
+to it again with :meth:`declab.client.Lab.attach`). While the work has not
+started, ``/api/health`` is asked too (at most every :data:`HEALTH_EVERY_S`):
+on a server still preparing its workers the bar says
+``queued (server: preparing the controller...)`` instead of standing still.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -20,7 +24,13 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from declab.client.errors import JobCancelledError, JobFailedError, LabHTTPError, WaitTimeoutError
+from declab.client.errors import (
+    JobCancelledError,
+    JobFailedError,
+    LabError,
+    LabHTTPError,
+    WaitTimeoutError,
+)
 from declab.client.progress import ProgressPrinter
 from declab.trial import Trial
 from declab.trial_io import decode_metadata
@@ -35,6 +45,10 @@ TERMINAL = frozenset({"done", "failed", "cancelled"})
 #: First and longest pause between two polls while waiting, s.
 POLL_FIRST_S = 0.2
 POLL_MAX_S = 2.0
+#: Shortest pause between two ``/api/health`` questions while work waits to start, s.
+HEALTH_EVERY_S = 1.0
+#: What a server that is not ready says when its answer names nothing.
+PREPARING_DEFAULT = "preparing the controller..."
 
 #: ``progress=`` of ``wait``: a bar (True), nothing (False), or a callback.
 Progress = bool | Callable[["Status"], None]
@@ -55,6 +69,9 @@ class Status:
         counts: Jobs per state.
         outcome: A done run's outcome (``completed``, ``fell``, ``unstable``).
         error: A failed run's error text from the server.
+        preparing: While the work waits to start on a server that is not ready
+            yet: what the server says it is doing (``/api/health``'s
+            ``preparing``, e.g. ``preparing the controller...``); else ``None``.
     """
 
     state: str
@@ -64,6 +81,7 @@ class Status:
     counts: Mapping[str, int] = field(default_factory=dict)
     outcome: str | None = None
     error: str | None = None
+    preparing: str | None = None
 
     @property
     def ended(self) -> bool:
@@ -71,16 +89,36 @@ class Status:
         return self.state in TERMINAL
 
     def describe(self) -> str:
-        """A short text for a progress line (``running``, ``7/12 ended, 1 failed``)."""
+        """A short text for a progress line (``running``, ``7/12 ended, 1 failed``,
+        ``queued (server: preparing the controller...)``)."""
         if self.total == 1:
-            return self.outcome if self.state == "done" and self.outcome else self.state
-        parts = [f"{self.finished}/{self.total} ended"]
-        parts += [
-            f"{self.counts[s]} {s}"
-            for s in ("running", "failed", "cancelled")
-            if self.counts.get(s)
-        ]
-        return ", ".join(parts)
+            text = self.outcome if self.state == "done" and self.outcome else self.state
+        else:
+            parts = [f"{self.finished}/{self.total} ended"]
+            parts += [
+                f"{self.counts[s]} {s}"
+                for s in ("running", "failed", "cancelled")
+                if self.counts.get(s)
+            ]
+            text = ", ".join(parts)
+        if self.preparing and not self.ended:
+            text += f" (server: {self.preparing})"
+        return text
+
+
+def server_preparing(health: Mapping[str, Any]) -> str | None:
+    """What a server that is not ready yet is doing (``/api/health``), or ``None``
+    when it is ready (or too old to say)."""
+    if health.get("ready", True):
+        return None
+    return str(health.get("preparing") or PREPARING_DEFAULT)
+
+
+def _not_started(status: Status) -> bool:
+    """Nothing has started: queued, or running at 0 % (a worker still warming up)."""
+    if status.ended:
+        return False
+    return status.state == "queued" or (status.progress <= 0.0 and status.finished == 0)
 
 
 def job_status(job: Mapping[str, Any]) -> Status:
@@ -118,17 +156,37 @@ def sweep_status(sweep: Mapping[str, Any]) -> Status:
 
 
 def wait_until_ended(
-    poll: Callable[[], Status], label: str, progress: Progress, timeout: float | None
+    poll: Callable[[], Status],
+    label: str,
+    progress: Progress,
+    timeout: float | None,
+    health: Callable[[], Mapping[str, Any]] | None = None,
 ) -> Status:
     """Poll until the status has ended; show progress; raise :class:`WaitTimeoutError`
-    after ``timeout`` seconds (``None``: no limit)."""
+    after ``timeout`` seconds (``None``: no limit). While nothing has started,
+    ``health()`` (``/api/health``, at most every :data:`HEALTH_EVERY_S`) says
+    whether the server is still preparing: :attr:`Status.preparing`."""
     printer = ProgressPrinter(label) if progress is True else None
     callback = progress if callable(progress) else None
     deadline = None if timeout is None else time.monotonic() + timeout
     pause = POLL_FIRST_S
+    preparing: str | None = None
+    asked = -HEALTH_EVERY_S
     try:
         while True:
             status = poll()
+            if health is not None and _not_started(status):
+                now = time.monotonic()
+                if now - asked >= HEALTH_EVERY_S:
+                    asked = now
+                    try:
+                        preparing = server_preparing(health())
+                    except LabError:  # health is a courtesy: the job poll reports failures
+                        preparing = None
+                if preparing:
+                    status = dataclasses.replace(status, preparing=preparing)
+            else:
+                preparing = None
             if printer is not None:
                 printer.update(status.progress, status.describe())
             if callback is not None:
@@ -204,7 +262,13 @@ class RunHandle:
             timeout: Give up after this many seconds (:class:`WaitTimeoutError`);
                 the job keeps running.
         """
-        return wait_until_ended(lambda: self.status, self.name, progress, timeout)
+        return wait_until_ended(
+            lambda: self.status, self.name, progress, timeout, health=self._health
+        )
+
+    def _health(self) -> dict[str, Any]:
+        out: dict[str, Any] = self._http.request("GET", "/api/health").json()
+        return out
 
     def cancel(self) -> Status:
         """Cancel the job (a queued job at once; a running one stops within about
@@ -296,7 +360,13 @@ class SweepHandle:
                 function with each :class:`Status` polled.
             timeout: Give up after this many seconds (:class:`WaitTimeoutError`).
         """
-        return wait_until_ended(lambda: self.status, f"sweep {self.sweep_id}", progress, timeout)
+        return wait_until_ended(
+            lambda: self.status,
+            f"sweep {self.sweep_id}",
+            progress,
+            timeout,
+            health=lambda: self._http.request("GET", "/api/health").json(),
+        )
 
     def cancel(self) -> Status:
         """Cancel every unfinished point."""
