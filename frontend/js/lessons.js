@@ -282,7 +282,8 @@ export class LessonsView {
     this.banner.replaceChildren(
       h("span", {}, "Lesson: ", h("a", { href: `/lessons/${l.id}`, onclick: (e) => this._follow(e, l.id) }, l.title)),
       summary,
-      this.results ? h("ul", { class: "checks checks-inline" }, this.results.map((r) => h("li", { class: `check check-${r.status}`, "data-status": r.status }, r.text))) : null,
+      // (replaceChildren would write a null as the text "null")
+      ...(this.results ? [h("ul", { class: "checks checks-inline" }, this.results.map((r) => h("li", { class: `check check-${r.status}`, "data-status": r.status }, r.text)))] : []),
       h("button", { type: "button", class: "btn-small btn-quiet", "aria-label": "Close the lesson", onclick: () => this.close() }, "×"),
     );
   }

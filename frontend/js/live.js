@@ -10,6 +10,23 @@ import { fmt, h, toast } from "./dom.js";
 
 const WINDOW_S = 10;
 const DEG = 180 / Math.PI;
+/** Redraws and clock updates a second (frames arrive at about 60 a second). */
+const DRAW_HZ = 30;
+/** Whole-body segments in a frame beside the links (declab.body.segments.SEGMENTS). */
+const SEGMENTS = ["leg", "trunk"];
+const STATUS_TEXT = {
+  running: "running",
+  fell: "the body fell: press Reset to stand it up again",
+  unstable: "the simulation went unstable: press Reset",
+};
+
+/** The body's links in a frame, bottom to top (its `<link>_angle_space` keys, segments aside). */
+export function frameLinks(frame) {
+  return Object.keys(frame)
+    .filter((k) => k.endsWith("_angle_space"))
+    .map((k) => k.slice(0, -"_angle_space".length))
+    .filter((l) => !SEGMENTS.includes(l));
+}
 
 export class LiveSandbox {
   /** `root`: the panel's element; `readSpec()`: the form's spec; `onRun(runId)`: open a stored run. */
@@ -28,7 +45,9 @@ export class LiveSandbox {
   render() {
     const button = (id, label, onclick, attrs = {}) =>
       h("button", { type: "button", class: "btn-small", id, onclick, ...attrs }, label);
-    this.status = h("span", { class: "live-readout", role: "status", "aria-live": "polite" }, "not running");
+    // The state (running, paused, fell) is announced; the clock, updated many times a second, is not.
+    this.status = h("span", { id: "live-status", class: "live-readout", role: "status", "aria-live": "polite" }, "not running");
+    this.clock = h("span", { id: "live-clock", class: "live-readout" }, "");
     const slider = (id, label, min, max, step, value, send) => {
       const out = h("output", { for: id, class: "live-readout" }, String(value));
       const input = h("input", { type: "range", id, min, max, step, value, disabled: true });
@@ -50,16 +69,16 @@ export class LiveSandbox {
       start: button("live-start", "▶ Start live session", () => this.start()),
       pause: button("live-pause", "Pause", () => this.togglePause(), { disabled: true }),
       reset: button("live-reset", "Reset", () => this.send({ reset: true }), { disabled: true }),
-      push: button("live-push", "Push HAT 80 N", () => this.send({ push: { link: "hat", force_n: 80, duration_s: 0.2 } }), { disabled: true }),
+      push: button("live-push", "Push top 80 N", () => this.send({ push: { link: this.topLink, force_n: 80, duration_s: 0.2 } }), { disabled: true }),
       stop: button("live-stop", "Stop & keep as run", () => this.stop(), { disabled: true }),
     };
-    this.plotBox = h("div", { class: "live-plot", id: "live-plot" });
+    this.plotBox = h("div", { class: "live-plot", id: "live-plot", role: "img", "aria-label": "Angles in space of the body's links over the last 10 s (live)" });
     this.root.replaceChildren(
       h(
         "div",
         { class: "live-panel" },
         h("p", { class: "note" }, "Runs the experiment on the left in real time. Change it while it runs; the body reacts from the next control step."),
-        h("div", { class: "live-bar" }, ...Object.values(this.buttons), h("label", { for: "live-speed" }, "Speed", this.speed), this.status),
+        h("div", { class: "live-bar" }, ...Object.values(this.buttons), h("label", { for: "live-speed" }, "Speed", this.speed), this.status, this.clock),
         h("div", { class: "live-controls" }, this.kp.el, this.tilt.el),
         this.plotBox,
       ),
@@ -67,21 +86,54 @@ export class LiveSandbox {
   }
 
   async start() {
-    if (this.ws) return;
-    let created;
+    if (this.ws || this.starting) return;
+    let spec;
     try {
-      created = await post("/api/live", this.readSpec());
+      spec = this.readSpec();
     } catch (err) {
       toast(`Live session: ${err.message}`, "error");
       return;
     }
+    this.starting = true;
+    this.buttons.start.disabled = true;
+    this.status.textContent = "starting…";
+    let created;
+    try {
+      created = await post("/api/live", spec);
+    } catch (err) {
+      const fields = (err.errors || []).map((e) => `${(e.loc || []).filter((x) => x !== "body").join(".")}: ${e.msg}`);
+      toast(`Live session not started: ${fields.length ? fields.join("; ") : err.message}`, "error");
+      this.status.textContent = "not running";
+      this.buttons.start.disabled = false;
+      return;
+    } finally {
+      this.starting = false;
+    }
+    // The sliders start where the experiment is.
+    const kp = spec?.controller?.modules?.ankle?.kp_mgh;
+    this.setSlider(this.kp, typeof kp === "number" ? kp : 1);
+    this.setSlider(this.tilt, 0);
+    this.speed.value = "1";
+    this.frames = 0;
+    this.acks = 0;
+    this.lastStatus = null;
+    this.plot?.destroy();
+    this.plot = null;
+    this.plotBox.replaceChildren();
+    this.plotBox.dataset.frames = "0";
+    this.plotBox.dataset.acks = "0";
     this.sessionId = created.session_id;
     const scheme = location.protocol === "https:" ? "wss" : "ws";
     this.ws = new WebSocket(`${scheme}://${location.host}${created.socket}`);
     this.ws.onmessage = (e) => this.receive(JSON.parse(e.data));
-    this.ws.onclose = () => this.ended();
+    this.ws.onclose = (e) => this.ended(e);
     this.paused = false;
     this.enable(true);
+  }
+
+  setSlider(slider, value) {
+    slider.input.value = String(value);
+    slider.input.nextElementSibling.textContent = slider.input.value;
   }
 
   send(message) {
@@ -96,21 +148,46 @@ export class LiveSandbox {
 
   receive(msg) {
     if (msg.type === "error") {
-      toast(msg.detail, "error");
+      toast(`Live session: ${msg.detail}`, "error");
+      return;
+    }
+    if (msg.type === "ack") {
+      this.plotBox.dataset.acks = String(++this.acks);
+      return;
+    }
+    if (msg.type === "end") {
+      this.ws?.close(); // the server ended the session (idle or time limit)
       return;
     }
     if (msg.type !== "frame") return;
     if (!this.columns.length) this.setupPlot(msg);
     const t = msg.time;
+    const n = this.data[0].length;
+    if (n && t < this.data[0][n - 1]) this.data.forEach((a) => (a.length = 0)); // reset: time starts again
     this.data[0].push(t);
     this.columns.forEach((c, i) => this.data[i + 1].push(msg[c] * DEG));
-    while (this.data[0].length && this.data[0][0] < t - WINDOW_S) this.data.forEach((a) => a.shift());
-    this.plot.setData(this.data);
-    this.status.textContent = `${msg.status}${msg.paused ? " (paused)" : ""} · t = ${fmt(t, 2)} s · ${msg.speed}×`;
+    let drop = 0;
+    while (drop < this.data[0].length && this.data[0][drop] < t - WINDOW_S) drop++;
+    if (drop) this.data.forEach((a) => a.splice(0, drop));
+    this.plotBox.dataset.frames = String(++this.frames);
+    const state = `${STATUS_TEXT[msg.status] || msg.status}${msg.paused ? " (paused)" : ""}`;
+    if (state !== this.lastStatus) {
+      this.lastStatus = state;
+      this.status.textContent = state;
+    }
+    const now = performance.now();
+    if (!this.lastDraw || now - this.lastDraw >= 1000 / DRAW_HZ) {
+      this.lastDraw = now;
+      this.plot.setData(this.data);
+      this.clock.textContent = `t = ${fmt(t, 2)} s · ${msg.speed}×`;
+    }
   }
 
   setupPlot(frame) {
     this.columns = Object.keys(frame).filter((k) => k.endsWith("_angle_space"));
+    const links = frameLinks(frame);
+    this.topLink = links[links.length - 1];
+    this.buttons.push.textContent = `Push ${this.topLink} 80 N`;
     this.data = [[], ...this.columns.map(() => [])];
     const colors = ["#4dabf7", "#69db7c", "#ffa94d", "#da77f2", "#ff8787", "#ffd43b"];
     this.plot = new uPlot(
@@ -119,7 +196,7 @@ export class LiveSandbox {
         height: 240,
         scales: { x: { time: false } },
         axes: [{ label: "time (s)" }, { label: "angle in space (°)" }],
-        series: [{ label: "t (s)" }, ...this.columns.map((c, i) => ({ label: c.replace("_angle_space", ""), stroke: colors[i % colors.length] }))],
+        series: [{ label: "t (s)" }, ...this.columns.map((c, i) => ({ label: c.replace("_angle_space", ""), stroke: colors[i % colors.length], width: 1.5, points: { show: false } }))],
       },
       this.data,
       this.plotBox,
@@ -127,24 +204,35 @@ export class LiveSandbox {
   }
 
   async stop() {
-    if (!this.sessionId) return;
+    if (!this.sessionId || this.stopping) return;
+    this.stopping = true;
+    this.buttons.stop.disabled = true;
+    this.status.textContent = "storing the session as a run…";
     try {
       const stopped = await post(`/api/live/${this.sessionId}/stop`, {});
+      this.sessionId = null; // kept: the socket's close is expected now
+      this.ws?.close();
       toast(`Live session kept as run ${stopped.run_id} (${fmt(stopped.duration_s, 1)} s, ${stopped.events} changes)`);
       this.onRun(stopped.run_id);
     } catch (err) {
       toast(`Stopping the live session: ${err.message}`, "error");
+      this.buttons.stop.disabled = false;
+    } finally {
+      this.stopping = false;
     }
-    this.ws?.close();
   }
 
-  ended() {
+  ended(event) {
+    // Closed by the server (idle timeout, time limit, restart) rather than by Stop: say so.
+    if (this.sessionId && !this.stopping) {
+      toast(`The live session ended${event?.reason ? `: ${event.reason}` : ""} (it was not kept)`, "error");
+    }
     this.ws = null;
     this.sessionId = null;
-    this.columns = [];
-    this.plot?.destroy();
-    this.plot = null;
+    this.columns = []; // the last plot stays until the next session starts
     this.status.textContent = "not running";
+    this.clock.textContent = "";
+    this.lastDraw = 0;
     this.buttons.pause.textContent = "Pause";
     this.enable(false);
   }

@@ -545,11 +545,10 @@ export function annotationPanel(run, onSaved = () => {}) {
   const box = h("div", { class: "annotations", id: "run-annotations" });
   const show = (r, focus = false) => {
     const edit = h("button", { type: "button", class: "btn-small btn-quiet", id: "run-edit-notes", "aria-expanded": "false", onclick: () => editor(r) }, "Edit tags and notes");
-    box.replaceChildren(
-      h("div", { class: "tags" }, r.tags.map((t) => h("span", { class: "tag" }, t))),
-      r.notes ? h("p", { class: "run-notes", id: "run-notes" }, r.notes) : null,
-      edit,
-    );
+    // replaceChildren would write a null as the text "null": leave absent notes out.
+    const parts = [h("div", { class: "tags" }, r.tags.map((t) => h("span", { class: "tag" }, t)))];
+    if (r.notes) parts.push(h("p", { class: "run-notes", id: "run-notes" }, r.notes));
+    box.replaceChildren(...parts, edit);
     if (focus) edit.focus();
   };
   const editor = (r) => {
