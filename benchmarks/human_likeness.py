@@ -37,39 +37,41 @@ from declab.spec import load_spec  # noqa: E402
 TARGETS = {("closed", "leg"): 0.10, ("closed", "trunk"): 0.12}
 TARGETS |= {("open", "leg"): 0.12, ("open", "trunk"): 0.15}
 
-#: The parameters a body's joint fit identifies, by body.
-FIT_PARAMETERS: dict[str, list[str]] = {
-    "sip": [
-        "ankle.kp_mgh",
-        "ankle.kd_mgh",
-        "ankle.ki_mgh",
-        "ankle.passive_k_mgh",
-        "ankle.passive_d_mgh",
-        "ankle.servo_delay_ms",
-        "ankle.*.delay_ms",
-        "ankle.tilt.gain",
-        "ankle.tilt.threshold",
-        "ankle.gravity.gain",
-        "ankle.vision.gain",
-        "ankle.vision.threshold",
-        "ankle.vision.delay_ms",
-    ],
-}
-FIT_PARAMETERS["dip"] = [
-    *FIT_PARAMETERS["sip"],
+#: The parameters a body's joint fit identifies, by body. Delays: the servo's
+#: own and the lumped delay of each module's four estimates; vision: a weight
+#: per module, a threshold and a delay shared by the chain.
+_ANKLE = [
+    "ankle.kp_mgh",
+    "ankle.kd_mgh",
+    "ankle.ki_mgh",
+    "ankle.passive_k_mgh",
+    "ankle.passive_d_mgh",
+    "ankle.servo_delay_ms",
+    "ankle.*.delay_ms",
+    "ankle.tilt.gain",
+    "*.tilt.threshold",
+    "ankle.gravity.gain",
+    "*.muscle_lowpass_ms",
+    "ankle.vision.gain",
+    "*.vision.threshold",
+    "*.vision.delay_ms",
+]
+_HIP = [
     "hip.kp_mgh",
     "hip.kd_mgh",
-    "hip.ki_mgh",
     "hip.passive_k_mgh",
     "hip.passive_d_mgh",
     "hip.servo_delay_ms",
     "hip.*.delay_ms",
     "hip.tilt.gain",
     "hip.gravity.gain",
-    "hip.acceleration.gain",
     "hip.vision.gain",
 ]
-FIT_PARAMETERS["humanoid"] = list(FIT_PARAMETERS["dip"])
+FIT_PARAMETERS: dict[str, list[str]] = {
+    "sip": _ANKLE,
+    "dip": _ANKLE + _HIP,
+    "humanoid": _ANKLE + _HIP,
+}
 
 
 def score_presets(bodies: list[str]) -> list[dict[str, object]]:
@@ -153,7 +155,7 @@ def _edge_values(p: object) -> dict[str, float]:
     return out
 
 
-def fit(body: str, budget: int, workers: int, starts: int) -> None:
+def fit(body: str, budget: int, workers: int, starts: int, initial: str | None) -> None:
     """Joint EC + EO identification of ``body``'s parameters; prints the result."""
     from declab.identification import freiburg_conditions, identify, validate
     from declab.identification.report import summary_table, write_identification
@@ -167,6 +169,15 @@ def fit(body: str, budget: int, workers: int, starts: int) -> None:
         if n % 10 == 0 or n == total:
             print(f"  {n:4d}/{total} points, best mean distance {best:.3f}", flush=True)
 
+    from declab.fit import _current, parse_parameter
+
+    raw = spec.model_dump(mode="json")
+    joints = [j for j in ("ankle", "knee", "hip") if body != "sip" or j == "ankle"]
+    joints = [j for j in joints if body == "humanoid" or j != "knee"]
+    # Start at the body's current defaults (or a saved fit), not the prior centres.
+    start = {n: _current(raw, joints, parse_parameter(n)) for n in FIT_PARAMETERS[body]}
+    if initial:
+        start.update(json.loads(Path(initial).read_text()))
     result = identify(
         conditions,
         FIT_PARAMETERS[body],
@@ -174,6 +185,7 @@ def fit(body: str, budget: int, workers: int, starts: int) -> None:
         workers=workers,
         starts=starts,
         cycles=6,
+        initial=start,
         progress=progress,
     )
     ec = result.specs["ec_1deg"]
@@ -195,10 +207,11 @@ def main() -> int:
     parser.add_argument("--budget", type=int, default=900, help="fit: parameter points")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--starts", type=int, default=3)
+    parser.add_argument("--initial", default=None, help="fit: JSON {parameter: value} to start at")
     args = parser.parse_args()
     if args.fit:
         started = time.perf_counter()
-        fit(args.fit, args.budget, args.workers, args.starts)
+        fit(args.fit, args.budget, args.workers, args.starts, args.initial)
         print(f"fit wall time {time.perf_counter() - started:.0f} s")
         return 0
     bodies = args.bodies.split(",")

@@ -45,6 +45,7 @@ def test_sip_servo_matches_the_closed_loop_transfer_function(delay: float) -> No
         "passive_k": KPAS,
         "passive_d": DPAS,
         "servo_delay": delay,
+        "muscle_lowpass": 0.0,  # the servo alone, as the transfer function below
         "tilt": OFF,
         "gravity": OFF,
         "acceleration": OFF,

@@ -104,3 +104,42 @@ def test_vision_closed_ignores_the_visual_path() -> None:
     ctl = _controller(vision=False, tilt_on=False)
     with pytest.raises(AssertionError, match="never reached"):
         _first_response(ctl, NOISE_ANGLE, R_TILT, module=0)
+
+
+def test_muscle_activation_is_a_first_order_lag_of_the_command() -> None:
+    """A step in the ankle angle sensor: the servo torque rises as
+    ``1 - exp(-t / tau)`` after the servo delay (muscle activation, tau 40 ms)."""
+    tau = 0.040
+    module = {"servo_delay": DELAYS["servo"], "muscle_lowpass": tau}
+    off = {"enabled": False}
+    for name in ("tilt", "gravity", "acceleration", "contact"):
+        module[name] = off
+    lagged = DecChain(dip(), {"ankle": module, "hip": dict(module)}, dt=DT)
+    plain = DecChain(
+        dip(), {"ankle": {**module, "muscle_lowpass": 0.0}, "hip": dict(module)}, dt=DT
+    )
+    n = lagged.n
+    sens = np.zeros(NSENS0 + 3 * n)
+    sens[SENS_QW], sens[SENS_AZ] = 1.0, GRAVITY
+    zero = np.zeros(n)
+    noise = np.zeros(lagged.noise_size)
+    noise[NNOISE0] = 1e-3  # a constant ankle-angle offset from step 0: a step command
+    start = round(DELAYS["servo"] / DT)
+    out = {}
+    for name, ctl in (("lagged", lagged), ("plain", plain)):
+        trace = []
+        for k in range(start + 200):
+            ctl.step(k, sens, noise, zero, zero)
+            trace.append(ctl.arrays.R[0, R_SERVO])
+        out[name] = np.array(trace)
+    k = np.arange(start + 200)
+    # Before the delay nothing; after it the lag's exact discrete step response.
+    assert np.all(out["lagged"][:start] == 0.0)
+    a = 1.0 - np.exp(-DT / tau)
+    expected = out["plain"][start] * (1.0 - (1.0 - a) ** (k[start:] - start + 1))
+    # The plain servo also integrates (ki): compare the lag against the first 40 ms only.
+    window = slice(start, start + 40)
+    np.testing.assert_allclose(out["lagged"][window], expected[:40], rtol=2e-2)
+    # One time constant after the delay: 63 % of the command.
+    i = start + round(tau / DT) - 1
+    assert 0.6 < out["lagged"][i] / out["plain"][i] < 0.66

@@ -63,7 +63,10 @@ def test_contact_estimate_during_a_push(chain_factory) -> None:  # type: ignore[
     if "knee" in chain.joint_names:
         mods["knee"]["passive_k"] = 20.0  # a stiff knee: the body above moves as one
     top = chain.link_names[-1]
-    d = simulate(chain, DecChain(chain, mods), Push(60.0, 0.5, 1.0, top, 0.4), 4.0).data
+    # The paper's set: its stiff servos keep the body above each joint moving
+    # as one, the rigid-body assumption of eq. (17)'s angular momentum.
+    ctl = DecChain(chain, mods, parameter_set="paper")
+    d = simulate(chain, ctl, Push(60.0, 0.5, 1.0, top, 0.4), 4.0).data
     during = (d.time > 1.1) & (d.time < 1.45)
     after = d.time > 2.5
     for j in chain.joint_names:

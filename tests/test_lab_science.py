@@ -56,18 +56,23 @@ OFF = {"enabled": False}
 GAIN_TOL, PHASE_TOL_DEG = 0.03, 3.0
 
 
-def _closed_loop(f: np.ndarray, mgh: float, inertia: float, gain: float, tilt_delay: float):  # type: ignore[no-untyped-def]
+def _closed_loop(  # type: ignore[no-untyped-def]
+    f: np.ndarray, mgh: float, inertia: float, gain: float, tilt_delay: float, muscle: float
+):
     s = 2j * np.pi * f
-    p = (KP + KD * s + KI / s) * mgh
+    # Muscle activation: every active part through 1 / (1 + tau s); passive not.
+    p = (KP + KD * s + KI / s) * mgh / (1.0 + muscle * s)
     passive = (KPAS + DPAS * s) * mgh
     servo = np.exp(-s * SERVO_DELAY)
     num = p * (servo - gain * np.exp(-s * tilt_delay)) + passive
     return num / (inertia * s * s - mgh + p * servo + passive)
 
 
-@pytest.mark.parametrize(("gain", "tilt_delay"), [(0.75, 0.12), (0.5, 0.0)])
+@pytest.mark.parametrize(
+    ("gain", "tilt_delay", "muscle"), [(0.75, 0.12, 0.0), (0.5, 0.0, 0.0), (0.75, 0.15, 0.05)]
+)
 def test_sip_prts_frf_matches_the_closed_loop_tf_with_the_tilt_estimate(
-    gain: float, tilt_delay: float
+    gain: float, tilt_delay: float, muscle: float
 ) -> None:
     body = sip()
     link = body.links[0]
@@ -81,6 +86,7 @@ def test_sip_prts_frf_matches_the_closed_loop_tf_with_the_tilt_estimate(
         "passive_k": KPAS,
         "passive_d": DPAS,
         "servo_delay": SERVO_DELAY,
+        "muscle_lowpass": muscle,
         "tilt": {
             "enabled": True,
             "gain": gain,
@@ -106,7 +112,7 @@ def test_sip_prts_frf_matches_the_closed_loop_tf_with_the_tilt_estimate(
     )
     keep = frf.frequencies < 2.0
     assert keep.sum() == 20  # odd multiples of 0.05 Hz below 2 Hz
-    h = _closed_loop(frf.frequencies[keep], mgh, inertia, gain, tilt_delay)
+    h = _closed_loop(frf.frequencies[keep], mgh, inertia, gain, tilt_delay, muscle)
     gain_err = np.abs(frf.gain[keep] / np.abs(h) - 1.0)
     phase_err = np.degrees(np.abs(np.angle(frf.frf[keep] / h)))
     assert gain_err.max() < GAIN_TOL, f"gain errors {np.round(gain_err, 4)}"
@@ -255,7 +261,7 @@ def test_analyze_reports_push_metrics_and_refuses_non_trials(tmp_path: Path, cap
     spec = ExperimentSpec.model_validate(
         {
             "name": "push",
-            "duration_s": 6.0,
+            "duration_s": 12.0,
             "body": {"chain": "dip"},
             "stimuli": [
                 {"protocol": "push", "amplitude_n": 60, "duration_ms": 200, "start_s": 1.0}
@@ -267,7 +273,8 @@ def test_analyze_reports_push_metrics_and_refuses_non_trials(tmp_path: Path, cap
     for seg in ("leg", "trunk", "com"):
         m = push["segments"][seg]
         assert m["peak_deviation_deg"] > 0.1  # a forward push leans the body forward
-        assert 0.0 < m["peak_time_s"] < m["recovery_time_s"] < 5.0
+        # The human-like set recovers in about 4-6 s (the paper's stiffer one in 3 s).
+        assert 0.0 < m["peak_time_s"] < m["recovery_time_s"] < 10.0
     assert report["frf"] == []
     assert "PRTS support tilt only" in report["human_likeness"]["note"]
     bad = tmp_path / "not_a_trial.parquet"

@@ -61,3 +61,29 @@ def test_fig4_legs_lean_back_and_the_com_stays_over_the_ankle() -> None:
     # Without the leg modules' estimates the COM travels much further forward.
     assert excursion_off > 2 * excursion
     assert thigh_off > thigh
+
+
+def test_the_human_like_set_keeps_fig4_and_the_trunk_best_in_fig3() -> None:
+    """The presets reproduce the paper with its own parameter set; the human-like
+    defaults keep Fig. 4 (legs lean back, COM over the ankle within 1.5 cm) and
+    Fig. 3's order (the trunk moves least), but at 4 deg / 0.08 Hz every segment
+    sways more than the platform (the fitted tilt estimate compensates less, as
+    the human 1 deg FRFs with gains above 1 demand; docs/physiology.md)."""
+    fig3 = load_spec(PRESETS / "paper_fig3_tilt.toml")
+    fig3.controller.parameter_set = "human"
+    fig3.controller.modules = {}
+    d = run_experiment(fig3).data
+    steady = d.time > 25.0
+    platform = _amplitude(d.support_tilt[steady])
+    ratio = {
+        k: _amplitude(d[f"{k}_angle_space"][steady]) / platform for k in ("shank", "thigh", "hat")
+    }
+    assert ratio["hat"] < ratio["thigh"] and ratio["hat"] < ratio["shank"]
+    assert all(0.5 < r < 2.5 for r in ratio.values()), ratio
+    fig4 = load_spec(PRESETS / "paper_fig4_trunk_lean.toml")
+    fig4.controller.parameter_set = "human"
+    d = run_experiment(fig4).data
+    late = d.time > 6.0
+    assert d.hat_angle_space[late].mean() > np.radians(3.5)
+    assert d.thigh_angle_space[late].mean() < -np.radians(0.3)
+    assert np.max(np.abs(d.com_x)) < 0.015

@@ -35,12 +35,18 @@ def test_quiet_stance_for_30_seconds(n: int) -> None:
         assert np.max(np.abs(d[f"{link}_angle_space"])) < deg(2.0), link
 
 
+@pytest.mark.parametrize("parameter_set", ["human", "paper"])
 @pytest.mark.parametrize("n", range(1, 7))
-def test_survives_a_2_degree_support_tilt(n: int) -> None:
+def test_survives_a_2_degree_support_tilt(n: int, parameter_set: str) -> None:
     chain = n_link(n)
-    trial = simulate(chain, DecChain(chain), SupportTiltSine(deg(2), 0.2), 20.0, noise=NOISE)
+    ctl = DecChain(chain, parameter_set=parameter_set)
+    trial = simulate(chain, ctl, SupportTiltSine(deg(2), 0.2), 20.0, noise=NOISE)
     assert trial.outcome == "completed"
     d = trial.data
+    # The paper's set under-compensates: never beyond the platform's own
+    # excursion. The human-like set sways more than the platform, as the
+    # Freiburg subjects do at small tilts (leg gains up to 2.5 at 0.15-0.4 Hz,
+    # 1 deg p-p), but stays bounded.
+    bound = deg(2.5) if parameter_set == "paper" else deg(6.0)
     for link in chain.link_names:
-        # Under-compensated but bounded: never beyond the platform's own excursion.
-        assert np.max(np.abs(d[f"{link}_angle_space"])) < deg(2.5), link
+        assert np.max(np.abs(d[f"{link}_angle_space"])) < bound, link

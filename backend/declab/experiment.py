@@ -109,6 +109,8 @@ def _module_changes(spec: ModuleSpec) -> dict[str, Any]:
             out[dst] = value
     if spec.servo_delay_ms is not None:
         out["servo_delay"] = ms(spec.servo_delay_ms)
+    if spec.muscle_lowpass_ms is not None:
+        out["muscle_lowpass"] = ms(spec.muscle_lowpass_ms)
     for name in (*ESTIMATES, "vision"):
         changes = _estimate_changes(name, getattr(spec, name))
         if changes:

@@ -93,13 +93,22 @@ DEFAULT_BOUNDS: dict[str, tuple[float, float]] = {
     "passive_k_mgh": (0.0, 8.0),
     "passive_d_mgh": (0.0, 2.0),
     "servo_delay_ms": (0.0, 200.0),
+    "muscle_lowpass_ms": (0.0, 200.0),
     "gain": (0.0, 1.5),
     "threshold": (0.0, 2.0),
     "lowpass_ms": (0.0, 1000.0),
     "delay_ms": (0.0, 400.0),
 }
 
-_MODULE_FIELDS = ("kp_mgh", "kd_mgh", "ki_mgh", "passive_k_mgh", "passive_d_mgh", "servo_delay_ms")
+_MODULE_FIELDS = (
+    "kp_mgh",
+    "kd_mgh",
+    "ki_mgh",
+    "passive_k_mgh",
+    "passive_d_mgh",
+    "servo_delay_ms",
+    "muscle_lowpass_ms",
+)
 _ESTIMATE_FIELDS = ("gain", "threshold", "lowpass_ms", "delay_ms")
 #: The estimate-like parameter blocks of a module: the four estimates and vision.
 _CHANNELS = (*ESTIMATES, "vision")
@@ -682,7 +691,9 @@ def _current(raw: Mapping[str, Any], joints: Sequence[str], p: FitParameter) -> 
             "passive_k_mgh": d.passive_k,
             "passive_d_mgh": d.passive_d,
         }
-        return d.servo_delay * 1e3 if p.field == "servo_delay_ms" else float(si[p.field])
+        if p.field in ("servo_delay_ms", "muscle_lowpass_ms"):
+            return (d.servo_delay if p.field == "servo_delay_ms" else d.muscle_lowpass) * 1e3
+        return float(si[p.field])
     e = getattr(d, str(estimate))
     if p.field == "gain":
         return e.gain

@@ -117,6 +117,9 @@ class ModuleSpec(_Spec):
     passive_k_mgh: float | None = Field(None, ge=0, le=50)
     passive_d_mgh: float | None = Field(None, ge=0, le=50)
     servo_delay_ms: float | None = Field(None, ge=0, le=1_000)
+    muscle_lowpass_ms: float | None = Field(
+        None, ge=0, le=500, description="muscle activation time constant (first-order low-pass)"
+    )
     tilt: EstimateSpec | None = None
     gravity: EstimateSpec | None = None
     acceleration: EstimateSpec | None = None

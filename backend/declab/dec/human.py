@@ -18,10 +18,74 @@ from __future__ import annotations
 
 from typing import Any
 
+from declab.dec.params import Target
+
 __all__ = ["HUMAN_SETS", "human_changes"]
 
+_DEG = 3.141592653589793 / 180.0
+
 #: ``{body: {joint: changes}}`` (``ModuleParams.with_updates`` keywords).
-HUMAN_SETS: dict[str, dict[str, dict[str, Any]]] = {}
+HUMAN_SETS: dict[str, dict[str, dict[str, Any]]] = {
+    "sip": {
+        "ankle": {
+            "kp": 0.8001,
+            "kd": 0.4035,
+            "ki": 0.1842,
+            "passive_k": 0.5165,
+            "passive_d": 0.1078,
+            "servo_delay": 0.1032,
+            "muscle_lowpass": 0.0838,
+            "tilt": {"gain": 0.3075, "threshold": 0.2644 * _DEG, "delay": 0.1501},
+            "gravity": {"gain": 0.3245, "delay": 0.1501},
+            "acceleration": {"delay": 0.1501},
+            "contact": {"delay": 0.1501},
+            "vision": {"gain": 0.5307, "threshold": 0.0362 * _DEG, "delay": 0.1145},
+        },
+    },
+    "dip": {
+        "ankle": {
+            "kp": 0.8838,
+            "kd": 0.4879,
+            "ki": 0.1158,
+            "passive_k": 0.2795,
+            "passive_d": 0.0263,
+            "servo_delay": 0.12,
+            "muscle_lowpass": 0.1,
+            "tilt": {"gain": 0.6241, "threshold": 0.1707 * _DEG, "delay": 0.15},
+            "gravity": {"gain": 0.3, "delay": 0.15},
+            "acceleration": {"delay": 0.15},
+            "contact": {"delay": 0.15},
+            "vision": {"gain": 0.6757, "threshold": 0.0546 * _DEG, "delay": 0.1082},
+        },
+        "hip": {
+            "target": Target.LINK_SPACE,
+            "kp": 1.02,
+            "kd": 0.293,
+            "ki": 0.05,
+            "passive_k": 0.0,
+            "passive_d": 0.4,
+            "servo_delay": 0.1198,
+            "muscle_lowpass": 0.1,
+            "tilt": {"gain": 0.8283, "threshold": 0.1707 * _DEG, "delay": 0.15},
+            "gravity": {"gain": 0.3, "delay": 0.15},
+            "acceleration": {"delay": 0.15},
+            "contact": {"delay": 0.15},
+            "vision": {"gain": 0.7818, "threshold": 0.0546 * _DEG, "delay": 0.1082},
+        },
+    },
+}
+# The humanoid: the DIP's ankle and hip; its knee keeps the paper's stiffened
+# servo but shares the body's delays, muscle dynamics and visual reference.
+HUMAN_SETS["humanoid"] = {joint: dict(HUMAN_SETS["dip"][joint]) for joint in ("ankle", "hip")}
+HUMAN_SETS["humanoid"]["knee"] = {
+    "servo_delay": 0.120,
+    "muscle_lowpass": 0.100,
+    "tilt": {"delay": 0.150},
+    "gravity": {"delay": 0.150},
+    "acceleration": {"delay": 0.150},
+    "contact": {"delay": 0.150},
+    "vision": dict(HUMAN_SETS["dip"]["ankle"]["vision"]),
+}
 
 
 def human_changes(body: str, joint: str) -> dict[str, Any]:

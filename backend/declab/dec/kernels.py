@@ -23,6 +23,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 __all__ = [
+    "activation",
     "com_above",
     "com_above_unit",
     "com_angle_rate",
@@ -139,6 +140,16 @@ def deadzone(x: float, threshold: float) -> float:
     # make the branches unpredictable (this form is 10-15 % of the compiled
     # step); for threshold >= 0 it is the same function, exactly.
     return max(x - threshold, 0.0) + min(x + threshold, 0.0)
+
+
+@jitable
+def activation(state: float, x: float, a: float) -> float:
+    """Muscle activation dynamics: the torque produced follows the neural
+    command ``x`` through a first-order low-pass (activation time constant;
+    Zajac 1989, Winter 2009), one step with coefficient ``a``
+    (:func:`lowpass_coefficient`); ``a = 1`` (no dynamics) passes ``x``
+    through exactly."""
+    return x if a >= 1.0 else state + a * (x - state)
 
 
 @jitable

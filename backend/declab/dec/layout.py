@@ -20,13 +20,16 @@ P_KP, P_KD, P_KI, P_KPAS, P_DPAS, P_DSERVO, P_DERIV_A = 6, 7, 8, 9, 10, 11, 12
 P_EN, P_GAIN, P_THR, P_LPA, P_DEL = 13, 17, 21, 25, 29
 # the visual space reference (eyes open): on, weight, dead zone, low-pass, delay
 P_VEN, P_VW, P_VTHR, P_VLPA, P_VDEL = 33, 34, 35, 36, 37
-NP = 38
+P_MUSCLE = 38  # muscle activation low-pass coefficient (1: none)
+NP = 39
 
 # --- S: state -------------------------------------------------------------
 S_INT, S_TILT_V, S_TILT_X, S_LP_G, S_LP_A, S_LP_C = 0, 1, 2, 3, 4, 5
 S_W_PREV, S_ALPHA, S_H_PREV, S_TAU_A = 6, 7, 8, 9
 S_VIS_X, S_VIS_V = 10, 11
-NS = 12
+# muscle activation state of the active torque parts: servo, tilt, gravity, accel, contact
+S_MU = 12
+NS = 17
 
 # --- B: delay channels ------------------------------------------------------
 CH_Y, CH_YD, CH_TX, CH_TV, CH_G, CH_A, CH_C, CH_VX, CH_VV = 0, 1, 2, 3, 4, 5, 6, 7, 8

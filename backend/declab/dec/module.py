@@ -37,6 +37,7 @@ from declab.dec.layout import (
     P_LPA,
     P_M,
     P_MGH,
+    P_MUSCLE,
     P_TARGET,
     P_THR,
     P_VDEL,
@@ -96,6 +97,7 @@ def parameter_row(
         row[P_THR + e] = est.threshold
         row[P_LPA + e] = lowpass_coefficient(est.lowpass, dt)
         row[P_DEL + e] = _steps(est.delay, dt)
+    row[P_MUSCLE] = lowpass_coefficient(params.muscle_lowpass, dt)
     vis = params.vision
     row[P_VEN] = 1.0 if (vision and vis.enabled) else 0.0
     row[P_VW], row[P_VTHR] = vis.gain, vis.threshold

@@ -82,6 +82,9 @@ class ModuleParams:
         tilt, gravity, acceleration, contact: The four estimates; each
             ``delay`` is the whole delay of that path from the sensors to the
             joint torque (the lumped delay of the DEC loop, Sec. II.A).
+        muscle_lowpass: Muscle activation time constant, s: the active
+            torque follows the neural command through a first-order low-pass
+            (0: none, the paper's model).
         vision: The visual space reference, used with eyes open only
             (:class:`~declab.dec.chain.DecChain` ``vision=True``): ``gain`` is
             its weight against the vestibular tilt estimate (0-1),
@@ -104,6 +107,7 @@ class ModuleParams:
     acceleration: EstimateParams = field(default_factory=EstimateParams)
     contact: EstimateParams = field(default_factory=EstimateParams)
     derivative_lowpass: float = 0.01
+    muscle_lowpass: float = 0.0
     vision: EstimateParams = field(default_factory=lambda: EstimateParams(gain=0.0))
 
     def estimate(self, name: str) -> EstimateParams:
@@ -127,6 +131,7 @@ class ModuleParams:
             check_range(f"{where}.{name}", getattr(self, name), 0.0, hi)
         check_range(f"{where}.servo_delay", self.servo_delay, 0.0, 2.0)
         check_range(f"{where}.derivative_lowpass", self.derivative_lowpass, 0.0, 1.0)
+        check_range(f"{where}.muscle_lowpass", self.muscle_lowpass, 0.0, 0.5)
         for name in ESTIMATES:
             self.estimate(name).validate(f"{where}.{name}")
         self.vision.validate(f"{where}.vision")

@@ -32,9 +32,14 @@ Sources (short keys in :attr:`PhysiologicalRange.source`):
   reference, position thresholds up to about 0.5 deg, visual delays
   100-250 ms.
 * **Hettich et al. 2014**: G. Hettich, L. Assländer, A. Gollhofer,
-  T. Mergner, Hum. Mov. Sci. 37:123-146: a hip DEC module fitted to the same
-  Freiburg tilt data; hip gains of the order of the hip's m g h, trunk
-  stiffened by co-contraction.
+  T. Mergner, Hum. Mov. Sci. 37:123-146: separate DEC modules for hip and
+  ankle reproduce human hip-ankle coordination under support tilt. The hip
+  rows are a lab choice after it (servo gains of the order of the hip's own
+  m g h, as the paper's P ~ m g h rule), not values read from that study.
+* **Zajac 1989 / Winter 2009**: F. E. Zajac, Crit. Rev. Biomed. Eng.
+  17:359-411; D. A. Winter, Biomechanics and Motor Control of Human
+  Movement: muscle activation dynamics as a first-order low-pass, activation
+  10-40 ms and deactivation 30-100 ms (the force lags the neural command).
 * **Lab choice**: where no human study pins the value (filters, knee
   stiffening), a range wide enough to keep the simulation stable and narrow
   enough to keep the module's behaviour DEC-like.
@@ -85,11 +90,14 @@ PHYSIOLOGY: tuple[PhysiologicalRange, ...] = (
     ),
     PhysiologicalRange("passive_d_mgh", _ANKLE, 0.0, 0.15, 0.05, "Peterka 2002; paper"),
     PhysiologicalRange("servo_delay_ms", ("*",), 40.0, 120.0, 60.0, "Nashner 1976; paper"),
-    PhysiologicalRange("kp_mgh", ("hip",), 0.4, 2.5, 1.0, "Hettich 2014"),
-    PhysiologicalRange("kd_mgh", ("hip",), 0.02, 0.6, 0.3, "Hettich 2014"),
-    PhysiologicalRange("ki_mgh", ("hip",), 0.0, 0.3, 0.05, "Hettich 2014"),
-    PhysiologicalRange("passive_k_mgh", ("hip",), 0.0, 2.0, 0.15, "Hettich 2014 (co-contraction)"),
-    PhysiologicalRange("passive_d_mgh", ("hip",), 0.0, 0.4, 0.05, "Hettich 2014"),
+    PhysiologicalRange("muscle_lowpass_ms", ("*",), 0.0, 100.0, 40.0, "Zajac 1989; Winter 2009"),
+    PhysiologicalRange("kp_mgh", ("hip",), 0.4, 2.5, 1.0, "lab choice after Hettich 2014"),
+    PhysiologicalRange("kd_mgh", ("hip",), 0.02, 0.6, 0.3, "lab choice after Hettich 2014"),
+    PhysiologicalRange("ki_mgh", ("hip",), 0.0, 0.3, 0.05, "lab choice after Hettich 2014"),
+    PhysiologicalRange(
+        "passive_k_mgh", ("hip",), 0.0, 2.0, 0.15, "lab choice after Hettich 2014 (co-contraction)"
+    ),
+    PhysiologicalRange("passive_d_mgh", ("hip",), 0.0, 0.4, 0.05, "lab choice after Hettich 2014"),
     PhysiologicalRange("kp_mgh", _UPPER, 0.4, 2.5, 1.0, "lab choice (as the hip)"),
     PhysiologicalRange("kd_mgh", _UPPER, 0.02, 0.6, 0.3, "lab choice (as the hip)"),
     PhysiologicalRange("ki_mgh", _UPPER, 0.0, 0.3, 0.05, "lab choice (as the hip)"),

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from declab.dec.kernels import (
+    activation,
     com_above_unit,
     com_angle_rate,
     contact_torque,
@@ -64,6 +65,7 @@ from declab.dec.layout import (
     P_LPA,
     P_M,
     P_MGH,
+    P_MUSCLE,
     P_TARGET,
     P_THR,
     P_VDEL,
@@ -87,6 +89,7 @@ from declab.dec.layout import (
     S_LP_A,
     S_LP_C,
     S_LP_G,
+    S_MU,
     S_TAU_A,
     S_TILT_V,
     S_TILT_X,
@@ -375,11 +378,16 @@ def module_up(
     # estimates too would pull a voluntary lean back to G sp / (1 + G).
     kp, kd = P[j, P_KP], P[j, P_KD]
     S[j, S_INT] += dt * (sp - y_d - tx_d)
-    R[j, R_SERVO] = kp * (sp - y_d) + kd * (spd - yd_d) + P[j, P_KI] * S[j, S_INT]
-    R[j, R_TILT] = -kp * tx_d - kd * tv_d
-    R[j, R_GRAVITY] = -kp * g_d
-    R[j, R_ACCEL] = -kp * a_d
-    R[j, R_CONTACT] = -kp * c_d
+    servo = kp * (sp - y_d) + kd * (spd - yd_d) + P[j, P_KI] * S[j, S_INT]
+    # Muscle activation dynamics: each active part's torque follows its
+    # neural command through the same first-order low-pass (a linear filter
+    # of every part is the filter of their sum, the joint torque).
+    am = P[j, P_MUSCLE]
+    R[j, R_SERVO] = S[j, S_MU] = activation(S[j, S_MU], servo, am)
+    R[j, R_TILT] = S[j, S_MU + 1] = activation(S[j, S_MU + 1], -kp * tx_d - kd * tv_d, am)
+    R[j, R_GRAVITY] = S[j, S_MU + 2] = activation(S[j, S_MU + 2], -kp * g_d, am)
+    R[j, R_ACCEL] = S[j, S_MU + 3] = activation(S[j, S_MU + 3], -kp * a_d, am)
+    R[j, R_CONTACT] = S[j, S_MU + 4] = activation(S[j, S_MU + 4], -kp * c_d, am)
     return q_sum, qd_sum
 
 

@@ -14,9 +14,10 @@ reflective ``least_squares``):
 * ``regularisation * (x - x_prior) / sigma`` per parameter, with ``x_prior``
   the physiological typical value and ``sigma = prior_width`` (a Gaussian
   prior; MAP estimation);
-* ``CONSTRAINT_WEIGHT * max(0, 1 + margin - (kp + passive_k))`` of the ankle:
-  the net servo stiffness must exceed m g h (a human ankle holds the body
-  without the DEC loop's help, Peterka 2002).
+* ``CONSTRAINT_WEIGHT * sum_j max(0, 1 + margin - (kp_j + passive_k_j))``:
+  every joint's net servo stiffness must exceed its m g h (a human ankle holds
+  the body without the DEC loop's help, Peterka 2002; so does the hip the
+  trunk, or a voluntary lean overshoots).
 
 A condition whose body falls scores :data:`declab.fit.FALL_PENALTY` per
 residual. Each start's optimisation has its own share of the evaluation
@@ -208,6 +209,7 @@ def identify(
     fd_step: float = 0.02,
     stiffness_margin: float = 0.02,
     seed: int = 0,
+    initial: Mapping[str, float] | None = None,
     progress: Callable[[FitProgress], None] | None = None,
 ) -> Identification:
     """Fit shared DEC parameters to several conditions at once.
@@ -225,8 +227,12 @@ def identify(
             for the specs' own.
         workers: Parallel simulation processes (1: in this process).
         fd_step: Forward-difference step, normalised units.
-        stiffness_margin: The ankle's kp + passive_k must exceed 1 + this.
+        stiffness_margin: Every joint's kp + passive_k must exceed 1 + this.
         seed: Seed of the Latin-hypercube starts.
+        initial: ``{name: value}`` (edge units) for the first start instead
+            of the prior centres (e.g. an earlier fit); missing names start
+            at their prior centre. The priors stay centred on the typical
+            values.
         progress: Called after every simulated point.
 
     Raises:
@@ -286,9 +292,8 @@ def identify(
 
     def extra_residuals(x: FloatArray) -> FloatArray:
         reg = regularisation * (np.clip(x, 0.0, 1.0) - mu) / prior_width
-        net = stiffness(x)
-        penalty = CONSTRAINT_WEIGHT * max(0.0, 1.0 + stiffness_margin - net)
-        return np.concatenate([reg, [penalty]])
+        shortfall = np.maximum(0.0, 1.0 + stiffness_margin - stiffness(np.clip(x, 0.0, 1.0)))
+        return np.concatenate([reg, [CONSTRAINT_WEIGHT * float(np.sum(shortfall))]])
 
     pool: ProcessPoolExecutor | None = None
     if workers > 1:
@@ -299,7 +304,11 @@ def identify(
         first = ev.many([mu])[0]
         if all(e.fell for e in first):
             raise ParameterError("prior", prior, "a prior parameter set whose body stands")
-        points = [mu, *_lhs_starts(n, starts - 1, seed)]
+        x_first = mu.copy()
+        for i, p in enumerate(params):
+            if initial and p.name in initial:
+                x_first[i] = np.clip(p.normalise(float(initial[p.name])), 0.0, 1.0)
+        points = [x_first, *_lhs_starts(n, starts - 1, seed)]
         # Each start gets an equal share of the budget, keeping one Jacobian's worth.
         reserve = n + 1
         share = max(n + 2, (max_evaluations - ev.count - reserve) // max(1, len(points)))
@@ -386,26 +395,28 @@ def _lhs_starts(n: int, count: int, seed: int) -> list[FloatArray]:
 
 def _stiffness_terms(
     params: Sequence[FitParameter], raw: Mapping[str, Any], joints: Sequence[str]
-) -> Callable[[FloatArray], float]:
-    """``x -> kp + passive_k`` of the ankle (the lowest joint), fitted or not."""
-    ankle = joints[0]
+) -> Callable[[FloatArray], FloatArray]:
+    """``x -> kp + passive_k`` of every joint, fitted or not, (N,): each
+    joint's servo must hold the mass above it (the ankle's: Peterka 2002)."""
+    fields = ("kp_mgh", "passive_k_mgh")
     fixed = {
-        f: _current(raw, joints, parse_parameter(f"{ankle}.{f}"))
-        for f in ("kp_mgh", "passive_k_mgh")
+        (j, f): _current(raw, joints, parse_parameter(f"{j}.{f}")) for j in joints for f in fields
     }
     index = {
-        p.field: i
+        (j, p.field): i
         for i, p in enumerate(params)
-        if p.estimate is None and p.joint in (ankle, "*") and p.field in fixed
+        if p.estimate is None and p.field in fields
+        for j in (joints if p.joint == "*" else [p.joint])
     }
 
-    def net(x: FloatArray) -> float:
-        total = 0.0
-        for f, value in fixed.items():
-            if f in index:
-                value = params[index[f]].denormalise(float(np.clip(x[index[f]], 0.0, 1.0)))
-            total += value
-        return total
+    def net(x: FloatArray) -> FloatArray:
+        out = np.zeros(len(joints))
+        for k, j in enumerate(joints):
+            for f in fields:
+                i = index.get((j, f))
+                value = fixed[(j, f)] if i is None else params[i].denormalise(float(x[i]))
+                out[k] += value
+        return out
 
     return net
 
@@ -481,4 +492,5 @@ def _identifiability(
             continue
         fi = np.concatenate([ev.residuals(e), extra(points[i])])
         cols.append((fi - f0) / steps[i])
-    return identifiability(params, x, np.column_stack(cols), f0)
+    n_data = f0.size - (n + 1)  # the extra rows: one prior per parameter, the constraint
+    return identifiability(params, x, np.column_stack(cols), f0, n_data)

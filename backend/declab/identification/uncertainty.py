@@ -2,12 +2,15 @@
 
 At the optimum ``x`` (normalised units) with residuals ``r`` (m,) and
 Jacobian ``J`` (m, n), the Gauss-Newton covariance of the estimate is
-``C = s^2 (J^T J)^-1`` with ``s^2 = r^T r / (m - n)`` (Bates & Watts,
-*Nonlinear Regression Analysis*, 1988, ch. 2); the residuals include the
-priors, so ``J^T J`` is regularised by them. A 95 % interval is
-``x +- 1.96 sqrt(C_ii)`` (Wald), converted to edge units by the parameter's
-range; the correlation matrix is ``C_ij / sqrt(C_ii C_jj)``. A parameter is
-flagged **poorly identified** when its interval is wider than half its
+``C = s^2 (J^T J)^-1`` with ``s^2 = r_d^T r_d / (m_d - n)`` from the ``m_d``
+data residuals (Bates & Watts, *Nonlinear Regression Analysis*, 1988, ch. 2).
+With the prior rows in ``J`` this is the posterior covariance: the 95 %
+intervals ``x +- 1.96 sqrt(C_ii)`` (Wald, converted to edge units by the
+parameter's range) and the correlations ``C_ij / sqrt(C_ii C_jj)`` come from
+it. Whether the *data* pin a parameter is judged without the priors (which
+would pin every parameter): a parameter is flagged **poorly identified**
+when its data-only interval (``J_d^T J_d`` with a tiny ridge, so a direction
+the data do not see gets an infinite interval) is wider than half its
 physiological range, and a pair as **confounded** when ``|corr| > 0.9``.
 """
 
@@ -78,15 +81,22 @@ def _num(x: float) -> float | None:
 
 
 def identifiability(
-    params: Sequence[FitParameter], x: FloatArray, jac: FloatArray, residuals: FloatArray
+    params: Sequence[FitParameter],
+    x: FloatArray,
+    jac: FloatArray,
+    residuals: FloatArray,
+    n_data: int | None = None,
 ) -> Identifiability:
     """Statistics of the estimate ``x`` (normalised, (n,)) from the Jacobian
-    ``jac`` (m, n) and residuals (m,) at ``x`` (module docstring)."""
+    ``jac`` (m, n) and residuals (m,) at ``x`` (module docstring); the first
+    ``n_data`` rows are the data's (default: all), the rest priors."""
     m, n = jac.shape
+    m_d = m if n_data is None else int(n_data)
     names = tuple(p.name for p in params)
     span = np.array([p.upper - p.lower for p in params])
     values = np.array([p.denormalise(float(xi)) for p, xi in zip(params, x, strict=True)])
-    s2 = float(residuals @ residuals) / max(1, m - n)
+    r_d = residuals[:m_d]
+    s2 = float(r_d @ r_d) / max(1, m_d - n)
     nan = np.full(n, np.nan)
     if not np.all(np.isfinite(jac)):
         singular = np.full((n, n), np.nan)
@@ -98,9 +108,13 @@ def identifiability(
     half = 1.96 * sd * span
     lo = np.maximum(values - half, [p.lower for p in params])
     hi = np.minimum(values + half, [p.upper for p in params])
+    info = jac[:m_d].T @ jac[:m_d]
+    ridge = 1e-12 * max(float(np.trace(info)), 1e-300)
+    sd_data = np.sqrt(s2 * np.clip(np.diag(np.linalg.inv(info + ridge * np.eye(n))), 0, None))
+    half_data = 1.96 * sd_data * span
     poorly = tuple(
         name
-        for name, h, width in zip(names, half, span, strict=True)
+        for name, h, width in zip(names, half_data, span, strict=True)
         if not np.isfinite(h) or 2.0 * h > 0.5 * width
     )
     confounded = tuple(

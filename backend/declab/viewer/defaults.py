@@ -54,6 +54,7 @@ def module_defaults(
         "passive_k_mgh": p.passive_k,
         "passive_d_mgh": p.passive_d,
         "servo_delay_ms": _round(p.servo_delay * 1e3),
+        "muscle_lowpass_ms": _round(p.muscle_lowpass * 1e3),
     }
     for name in ESTIMATES:
         out[name] = _estimate(p.estimate(name))

@@ -1,0 +1,102 @@
+"""Eyes open vs closed: the visual space reference, the spec switch, the references."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from declab.analysis.reference import load_reference
+from declab.analysis.report import analyze_trial, trial_vision
+from declab.body import dip, humanoid, n_link, sip
+from declab.dec.chain import DecChain
+from declab.dec.kernels import fuse, visual_support_tilt
+from declab.experiment import run_experiment
+from declab.protocols import SupportTiltSine
+from declab.simulate import simulate
+from declab.spec import ExperimentSpec
+from declab.units import deg
+
+TILT = SupportTiltSine(deg(2.0), 0.2)
+
+
+def test_visual_support_tilt_is_a_position_dead_zone_with_its_exact_rate() -> None:
+    assert visual_support_tilt(0.01, 0.5, 0.002) == pytest.approx((0.008, 0.5))
+    assert visual_support_tilt(-0.01, -0.5, 0.002) == pytest.approx((-0.008, -0.5))
+    assert visual_support_tilt(0.001, 0.5, 0.002) == (0.0, 0.0)
+    assert fuse(1.0, 3.0, 0.25) == pytest.approx(1.5)
+    assert fuse(1.0, 3.0, 0.0) == 1.0
+
+
+def test_vision_with_zero_weight_is_eyes_closed_bit_for_bit() -> None:
+    chain = dip()
+    closed = simulate(chain, DecChain(chain), TILT, 6.0).data
+    zero = {j: {"vision": {"gain": 0.0}} for j in chain.joint_names}
+    opened = simulate(chain, DecChain(chain, zero, vision=True), TILT, 6.0).data
+    pd.testing.assert_frame_equal(closed, opened)
+
+
+def test_eyes_open_sways_less_in_space_than_eyes_closed() -> None:
+    """The visual space reference stabilises the body in space: smaller leg and
+    trunk sway under the same tilt, the more the larger its weight."""
+    chain = dip()
+    rms = []
+    for weight in (None, 0.3, 0.7):
+        vision = weight is not None
+        mods = {j: {"vision": {"gain": weight or 0.0}} for j in chain.joint_names}
+        d = simulate(chain, DecChain(chain, mods, vision=vision), TILT, 20.0).data
+        late = d.time > 5.0
+        rms.append(float(np.sqrt(np.mean(d.leg_angle_space[late] ** 2))))
+    assert rms[0] > rms[1] > rms[2]
+
+
+def test_the_spec_switch_and_the_reference_of_the_trials_vision() -> None:
+    base = {
+        "body": {"chain": "dip"},
+        "duration_s": 45.0,
+        "stimuli": [{"protocol": "support_tilt_prts", "peak_to_peak_deg": 1.0, "cycles": 2}],
+    }
+    ec = run_experiment(ExperimentSpec.model_validate(base))
+    eo = run_experiment(ExperimentSpec.model_validate({**base, "vision": "open"}))
+    assert ec.metadata["controller"]["vision"] is False
+    assert eo.metadata["controller"]["vision"] is True
+    assert (trial_vision(ec), trial_vision(eo)) == ("closed", "open")
+    assert "eyes open" in analyze_trial(eo)["human_likeness"]["reference"]
+    assert "eyes closed" in analyze_trial(ec)["human_likeness"]["reference"]
+    with pytest.raises(ValueError, match="vision"):
+        ExperimentSpec.model_validate({**base, "vision": "squint"})
+
+
+def test_the_shipped_references_hold_both_vision_conditions_at_1_deg() -> None:
+    ec, eo = load_reference(vision="closed"), load_reference(vision="open")
+    for ref in (ec, eo):
+        assert sorted(ref) == ["leg", "trunk"]
+        assert ref["leg"].frequencies.size == 11
+    # Humans sway less in space with the eyes open, most of all the trunk.
+    assert np.all(eo["trunk"].gain < ec["trunk"].gain)
+    assert np.mean(eo["leg"].gain / ec["leg"].gain) > np.mean(eo["trunk"].gain / ec["trunk"].gain)
+    with pytest.raises(ValueError, match="vision"):
+        load_reference(vision="half")
+
+
+@pytest.mark.parametrize("factory", [sip, dip, humanoid, lambda: n_link(5)])
+def test_leg_and_trunk_columns_are_the_posture_lab_segments(factory) -> None:  # type: ignore[no-untyped-def]
+    chain = factory()
+    d = simulate(chain, DecChain(chain), TILT, 3.0).data
+    links = chain.links
+    angles = {lk.name: d[f"{lk.name}_angle_space"].to_numpy() for lk in links}
+    joints = chain.joint_names
+    if "hip" in joints:
+        below = links[: joints.index("hip")]
+        x = sum(lk.length * np.sin(angles[lk.name]) for lk in below)
+        z = sum(lk.length * np.cos(angles[lk.name]) for lk in below)
+        np.testing.assert_allclose(d.leg_angle_space, np.arctan2(x, z), atol=1e-12)
+        top = joints.index("neck") if "neck" in joints else len(joints)
+        trunk = links[joints.index("hip") : top]
+        x = sum(lk.length * np.sin(angles[lk.name]) for lk in trunk)
+        z = sum(lk.length * np.cos(angles[lk.name]) for lk in trunk)
+        np.testing.assert_allclose(d.trunk_angle_space, np.arctan2(x, z), atol=1e-12)
+    else:  # the SIP: one rigid line from ankle to head
+        np.testing.assert_array_equal(d.leg_angle_space, d.body_angle_space)
+        np.testing.assert_array_equal(d.trunk_angle_space, d.body_angle_space)
+    assert np.abs(d.leg_angle_space).max() > deg(0.1)  # the tilt does move the body
