@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 
 from declab.body.anthropometry import Chain
 from declab.body.model import BodyModel, SupportDrive, build_model
-from declab.body.segments import SEGMENTS, segment_angle, segment_links
+from declab.body.segments import SEGMENTS, segment_angle_from_units, segment_links
 from declab.dec.chain import DecChain
 from declab.dec.layout import (
     NR,
@@ -476,11 +476,17 @@ def _table(
     )
     for segment, column in zip(SEGMENTS, _segment_columns(), strict=True):
         links = segment_links(chain, segment)
-        if len(links) > 1 or column != f"{chain.links[links[0]].name}_angle_space":
-            col[column][:] = segment_angle(
-                [col[f"{chain.links[i].name}_angle_space"] for i in links],
-                [chain.links[i].length for i in links],
-            )
+        if len(links) == 1:  # one link: its own angle (unless it is that very column)
+            own = col[f"{chain.links[links[0]].name}_angle_space"]
+            if own is not col[column]:
+                col[column][:] = own
+            continue
+        # The chord of several links, from MuJoCo's sin/cos rows of their angles.
+        col[column][:] = segment_angle_from_units(
+            [units[2 * i] for i in links],
+            [units[2 * i + 1] for i in links],
+            [chain.links[i].length for i in links],
+        )
     for j, joint in enumerate(joints):
         if joint in profile.set_points:
             col[f"{joint}_set_point"][:] = set_point[:, j]

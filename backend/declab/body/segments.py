@@ -25,7 +25,14 @@ from numpy.typing import NDArray
 
 from declab.body.anthropometry import Chain
 
-__all__ = ["SEGMENTS", "leg_links", "segment_angle", "segment_links", "trunk_links"]
+__all__ = [
+    "SEGMENTS",
+    "leg_links",
+    "segment_angle",
+    "segment_angle_from_units",
+    "segment_links",
+    "trunk_links",
+]
 
 Array = NDArray[np.float64]
 
@@ -62,5 +69,16 @@ def segment_angle(angles: list[Array], lengths: list[float]) -> Array:
         return np.asarray(angles[0], dtype=float).copy()
     x = sum(length * np.sin(a) for a, length in zip(angles, lengths, strict=True))
     z = sum(length * np.cos(a) for a, length in zip(angles, lengths, strict=True))
+    out: Array = np.arctan2(x, z)
+    return out
+
+
+def segment_angle_from_units(
+    sines: list[Array], cosines: list[Array], lengths: list[float]
+) -> Array:
+    """As :func:`segment_angle`, from each link's ``sin a`` and ``cos a`` rows
+    (each (T,)) instead of its angle: no trigonometry but one ``arctan2``."""
+    x = sum(length * s for s, length in zip(sines, lengths, strict=True))
+    z = sum(length * c for c, length in zip(cosines, lengths, strict=True))
     out: Array = np.arctan2(x, z)
     return out
