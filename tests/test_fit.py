@@ -148,3 +148,36 @@ def test_fit_cli_writes_the_report(tmp_path: Path, capsys) -> None:  # type: ign
     assert Path(summary["bode"]).read_bytes()[:8] == PNG
     assert main(["fit", str(preset), "--param", "ankle.bogus"]) == 2
     assert "ankle.bogus" in capsys.readouterr().err
+
+
+def test_cli_joint_fit_with_vision_conditions(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """`declab fit --vision closed,open`: both Freiburg conditions, physiological
+    bounds, the report files, a JSON summary on stdout."""
+    preset = Path(__file__).resolve().parents[1] / "experiments" / "prts_tilt_sip_1deg.toml"
+    code = main(
+        [
+            "fit",
+            str(preset),
+            "--vision",
+            "closed,open",
+            "--param",
+            "ankle.vision.gain",
+            "--cycles",
+            "2",
+            "--max-evals",
+            "6",
+            "--starts",
+            "1",
+            "--workers",
+            "1",
+            "--out",
+            str(tmp_path),
+        ]
+    )
+    assert code == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["conditions"] == ["ec_1deg", "eo_1deg"]
+    assert 0.0 <= out["fitted"]["ankle.vision.gain"] <= 0.8  # its physiological range
+    assert (tmp_path / "prts_tilt_sip_1deg_identification.json").is_file()
+    assert (tmp_path / "prts_tilt_sip_1deg_eo_1deg.png").is_file()
+    assert main(["fit", str(preset), "--vision", "squint", "--param", "ankle.kp_mgh"]) == 2
