@@ -41,6 +41,24 @@ FIELD_DOCS: dict[str, str] = {
         "Human stance is lost well before 45 deg."
     ),
     "figure": "The figure the command-line run draws: traces, or the paper's Fig. 3 or 4 layout.",
+    "vision": (
+        "Eyes closed or open. Open adds a visual space reference to every module: the "
+        "support's angle in space seen through the earth-fixed scene, fused with the "
+        "vestibular tilt estimate by the module's visual weight (docs/physiology.md)."
+    ),
+    "controller.parameter_set": (
+        "The defaults your changes apply to: 'human' (identified from the Freiburg human FRFs "
+        "within physiological ranges, the default) or 'paper' (the DEC paper's values)."
+    ),
+    "controller.modules.*.muscle_lowpass_ms": (
+        "Muscle activation lag, ms: the active torque follows the neural command through a "
+        "first-order low-pass. Typical human value 40-100 ms (Zajac 1989); 0 in the paper."
+    ),
+    "controller.modules.*.vision": (
+        "Visual space reference (eyes open only): Gain is its weight against the vestibular "
+        "tilt estimate (0-1, human about 0.3-0.7 at 1 deg), Threshold a dead zone on the "
+        "visual angle (deg), Delay the visual loop's delay (100-250 ms)."
+    ),
     # ---------------------------------------------------------------- body
     "body.chain": (
         "Body model: SIP (one link), DIP (legs and trunk), the paper's four-link humanoid "
@@ -84,9 +102,9 @@ FIELD_DOCS: dict[str, str] = {
         "Typical human value 0.05 s."
     ),
     "controller.modules.*.servo_delay_ms": (
-        "Neural delay of the servo loop (sensor to muscle), ms. Typical human value: 60 ms "
-        "here, with about 180 ms for the whole loop with the estimates; long delays make the "
-        "servo unstable."
+        "Neural delay of the servo loop (sensor to muscle), ms. The paper: about 60 ms at the "
+        "ankle, with about 180 ms for the whole loop with the estimates; the human-like set, "
+        "fitted within 40-120 ms, uses about 100-120 ms (with the muscle lag)."
     ),
     "controller.modules.*.tilt": (
         "Support tilt estimate: the support's rotation in space, from the vestibular signal "

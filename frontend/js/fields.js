@@ -108,6 +108,7 @@ export const SERVO_FIELDS = [
   { key: "passive_k_mgh", label: "Passive stiffness", unit: "% of m·g·h", scale: 100, slider: [0, 600], step: 1 },
   { key: "passive_d_mgh", label: "Passive damping", unit: "% of m·g·h·s", scale: 100, slider: [0, 100], step: 0.5 },
   { key: "servo_delay_ms", label: "Servo delay", unit: "ms", scale: 1, slider: [0, 300], step: 5 },
+  { key: "muscle_lowpass_ms", label: "Muscle activation lag", unit: "ms", scale: 1, slider: [0, 200], step: 5 },
 ];
 
 export const ESTIMATES = [
@@ -115,6 +116,7 @@ export const ESTIMATES = [
   ["gravity", "Gravity", "deg"],
   ["acceleration", "Support acceleration", "deg"],
   ["contact", "Contact force", "deg"],
+  ["vision", "Visual space reference (eyes open)", "deg"],
 ];
 
 export const ESTIMATE_FIELDS = [

@@ -92,7 +92,7 @@ export class ExperimentForm {
   // ------------------------------------------------------------ building
   async load(spec) {
     this.base = clone(spec);
-    await Promise.all([this._ensureSchema(), this._ensureLayout(spec.body || {})]);
+    await Promise.all([this._ensureSchema(), this._ensureLayout(spec.body || {}, spec.controller?.parameter_set)]);
     this._render(spec);
     this.onChange();
   }
@@ -111,18 +111,19 @@ export class ExperimentForm {
     await this.load(DEFAULT_SPEC);
   }
 
-  async _ensureLayout(body) {
+  async _ensureLayout(body, parameterSet = "human") {
     const chain = body.chain === "custom" ? "custom" : body.chain || "humanoid";
-    const key = `${chain}:${body.n_links || 3}:${chain === "custom" ? JSON.stringify(body.links) : ""}`;
+    const set = parameterSet || "human";
+    const key = `${chain}:${body.n_links || 3}:${set}:${chain === "custom" ? JSON.stringify(body.links) : ""}`;
     if (key === this.layoutKey && this.layout) return;
     if (chain === "custom") {
       const links = body.links || [];
-      const base = await get("/ui/body-layout", { chain: "humanoid" });
+      const base = await get("/ui/body-layout", { chain: "humanoid", parameter_set: set });
       const modules = {};
       links.forEach((l, i) => (modules[l.joint] = base.modules[["ankle", "knee", "hip"][Math.min(i, 2)]]));
       this.layout = { joints: links.map((l) => l.joint), links: links.map((l) => l.name), modules };
     } else {
-      this.layout = await get("/ui/body-layout", { chain, n_links: body.n_links || 3 });
+      this.layout = await get("/ui/body-layout", { chain, n_links: body.n_links || 3, parameter_set: set });
     }
     this.layoutKey = key;
   }
@@ -145,7 +146,7 @@ export class ExperimentForm {
       ]),
       this._section("Body", "sec-body", this._bodyFields(spec.body || {})),
       this._section("Protocol", "sec-protocol", this._stimuliFields(spec.stimuli || [])),
-      this._section("Trial", "sec-trial", TRIAL_FIELDS.map((d) => this._number(d.key, d, spec[d.key]))),
+      this._section("Trial", "sec-trial", [...this._visionFields(spec), ...TRIAL_FIELDS.map((d) => this._number(d.key, d, spec[d.key]))]),
       this._section("DEC modules", "sec-modules", this._moduleFields(spec.controller || {}), {
         hint: "One module per joint. Values show the library defaults until you change them (•).",
       }),
@@ -166,6 +167,25 @@ export class ExperimentForm {
     );
   }
 
+  /** Eyes open or closed, and which parameter set the module defaults come from. */
+  _visionFields(spec) {
+    const vision = this._select(
+      "vision",
+      "Vision",
+      [["closed", "eyes closed"], ["open", "eyes open (visual space reference)"]],
+      spec.vision || "closed",
+    );
+    const set = this._select(
+      "controller.parameter_set",
+      "Parameter set",
+      [["human", "human-like (fitted to human FRFs)"], ["paper", "the DEC paper's"]],
+      spec.controller?.parameter_set || "human",
+    );
+    // The module defaults shown depend on the set: reload them.
+    $("select", set).addEventListener("change", () => this._rebuildForBody());
+    return [vision, set];
+  }
+
   _bodyFields(body) {
     const chains = [...BODY_CHAINS];
     if (body.chain === "custom") chains.push(["custom", "Custom links (from the loaded spec)"]);
@@ -181,7 +201,7 @@ export class ExperimentForm {
     const spec = this.readSpec();
     if (spec.body.chain !== "custom") delete spec.body.links;
     // Module overrides are per joint; drop those of joints the new body lacks.
-    await this._ensureLayout(spec.body);
+    await this._ensureLayout(spec.body, spec.controller?.parameter_set);
     const joints = new Set(this.layout.joints);
     for (const j of Object.keys(spec.controller?.modules || {})) if (!joints.has(j)) delete spec.controller.modules[j];
     for (const s of spec.stimuli) {

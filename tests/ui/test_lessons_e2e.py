@@ -174,7 +174,9 @@ def test_run_table_sorts_by_a_metric_and_draws_a_sweep(
     assert values == sorted(values, reverse=True)
 
     page.locator(f'button[data-parallel="{sweep_id}"]').click()
-    page.locator("#parallel-card svg polyline").first.wait_for()
+    # A run whose values sit on one line draws a flat (zero-height) polyline, which
+    # Playwright counts as hidden: wait until the lines are in the page.
+    page.locator("#parallel-card svg polyline").first.wait_for(state="attached")
     assert page.locator("#parallel-card svg polyline").count() == 3
     labels = page.locator("#parallel-card .axis-label").all_text_contents()
     assert any("ankle Kp" in x and "%" in x for x in labels), labels

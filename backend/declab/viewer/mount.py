@@ -79,9 +79,10 @@ def mount_frontend(
     def ui_body_layout(
         chain: Literal["sip", "dip", "humanoid", "n_link"] = "humanoid",
         n_links: Annotated[int, Query(ge=1, le=6)] = 3,
+        parameter_set: Literal["human", "paper"] = "human",
     ) -> dict[str, Any]:
         try:
-            return body_layout({"chain": chain, "n_links": n_links})
+            return body_layout({"chain": chain, "n_links": n_links}, parameter_set)
         except ValidationError as exc:
             raise HTTPException(422, exc.errors(include_url=False)) from None
 
