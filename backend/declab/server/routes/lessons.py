@@ -4,8 +4,9 @@ A lesson is ``lessons/NN-<id>.md``: TOML between ``+++`` lines (id, title,
 the preset it starts from, the field it asks to change, the checks the
 dashboard evaluates on the student's run), then the Markdown text. The folder
 is ``$DECLAB_LESSONS_DIR`` when set, else ``lessons/`` of a source checkout,
-else ``./lessons`` (as the presets are found). Lesson ids from a request are
-only ever used as keys into the parsed listing, never joined into a path.
+else the copy shipped inside the package (:func:`declab._data.shipped_dir`).
+Lesson ids from a request are only ever used as keys into the parsed listing,
+never joined into a path.
 """
 
 from __future__ import annotations
@@ -20,15 +21,15 @@ from fastapi import APIRouter, HTTPException, status
 from fastapi import Path as PathParam
 from pydantic import BaseModel, Field, ValidationError, model_validator
 
-from declab.server.deps import CurrentUser, not_found
+from declab._data import shipped_dir
+from declab.server.deps import CurrentUser, error_responses, not_found
 
 __all__ = ["Lesson", "LessonCheck", "LessonSummary", "lessons_dir", "load_lessons", "router"]
 
 LESSON_ID_PATTERN = r"^[a-z0-9][a-z0-9-]{0,63}$"
-_REPO_ROOT = Path(__file__).resolve().parents[4]
 _FRONT = re.compile(r"\A\+\+\+[ \t]*\r?\n(.*?)\r?\n\+\+\+[ \t]*(?:\r?\n|\Z)(.*)\Z", re.S)
 
-router = APIRouter(tags=["lessons"])
+router = APIRouter(tags=["lessons"], responses=error_responses(401, 404, 429))
 
 
 class LessonCheck(BaseModel):
@@ -96,13 +97,12 @@ class LessonList(BaseModel):
 
 
 def lessons_dir() -> Path:
-    """Where the lessons are: ``$DECLAB_LESSONS_DIR``, a checkout's ``lessons/``, ``./lessons``."""
+    """Where the lessons are: ``$DECLAB_LESSONS_DIR``, else a checkout's
+    ``lessons/``, else the package's copy (an installed server)."""
     env = os.environ.get("DECLAB_LESSONS_DIR")
     if env:
         return Path(env)
-    if (_REPO_ROOT / "pyproject.toml").is_file() and (_REPO_ROOT / "lessons").is_dir():
-        return _REPO_ROOT / "lessons"
-    return Path.cwd() / "lessons"
+    return shipped_dir("lessons")
 
 
 def parse_lesson(text: str, order: int = 0) -> Lesson:
