@@ -134,16 +134,23 @@ def test_installed_declab_presets_lists_the_shipped_presets(
     assert listed == sorted(p.stem for p in (ROOT / "experiments").glob("*.toml"))
 
 
+@pytest.mark.parametrize(
+    ("command", "workers"),
+    [(["-m", "declab.cli", "serve"], "1"), (["-m", "declab.server"], "0")],
+    ids=["declab serve", "python -m declab.server"],
+)
 def test_installed_declab_serve_serves_the_dashboard_presets_and_lessons(
-    installed: Path, tmp_path: Path
+    installed: Path, tmp_path: Path, command: list[str], workers: str
 ) -> None:
+    """Both ways of starting the server find the copies shipped in the package
+    (``python -m declab.server`` gets no folders from the environment)."""
     port = free_port()
     log = tmp_path / "serve.log"
-    args = ["serve", "--port", str(port), "--no-viewer", "--data", str(tmp_path / "data")]
-    env = _outside(installed, tmp_path, DECLAB_WORKERS="1")
+    args = ["--port", str(port), "--no-viewer", "--data", str(tmp_path / "data")]
+    env = _outside(installed, tmp_path, DECLAB_WORKERS=workers)
     with log.open("wb") as out:
         proc = subprocess.Popen(
-            [sys.executable, "-m", "declab.cli", *args],
+            [sys.executable, *command, *args],
             env=env,
             cwd=tmp_path,
             stdout=out,

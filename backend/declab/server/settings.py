@@ -16,6 +16,8 @@ from typing import Literal
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from declab._data import shipped_dir
+
 __all__ = [
     "Settings",
     "default_data_root",
@@ -37,13 +39,13 @@ def default_data_root() -> Path:
 
 
 def default_presets_dir() -> Path:
-    """``experiments/`` at the repository root (a source checkout), else ``./experiments``."""
-    return (_REPO_ROOT if _in_repo() else Path.cwd()) / "experiments"
+    """``experiments/`` of a source checkout, else the presets shipped inside the package."""
+    return shipped_dir("experiments")
 
 
 def default_frontend_dir() -> Path:
-    """``frontend/`` at the repository root (a source checkout), else ``./frontend``."""
-    return (_REPO_ROOT if _in_repo() else Path.cwd()) / "frontend"
+    """``frontend/`` of a source checkout, else the dashboard shipped inside the package."""
+    return shipped_dir("frontend")
 
 
 def is_loopback(host: str) -> bool:
