@@ -8,19 +8,41 @@ never load the web stack.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+import importlib.util
+from typing import TYPE_CHECKING, Any
 
-try:
-    from declab.server.settings import Settings
-except ModuleNotFoundError as _missing:  # installed without the server extra
-    raise ModuleNotFoundError(
-        f"the DEC Lab server needs the 'server' extra ({_missing.name} is not installed): "
-        "pip install 'declab[server]'",
-        name=_missing.name,
-    ) from None
+
+def _check_extra() -> None:
+    """Refuse to import without the server extra, naming it (without importing
+    anything: worker processes import this package first, and should start fast)."""
+    for name in ("pydantic_settings", "fastapi"):
+        try:
+            found = importlib.util.find_spec(name) is not None
+        except (ImportError, ValueError):
+            found = False
+        if not found:
+            raise ModuleNotFoundError(
+                f"the DEC Lab server needs the 'server' extra ({name} is not installed): "
+                "pip install 'declab[server]'",
+                name=name,
+            )
+
+
+_check_extra()
 
 if TYPE_CHECKING:
     from fastapi import FastAPI
+
+    from declab.server.settings import Settings
+
+
+def __getattr__(name: str) -> Any:
+    if name == "Settings":  # imported on first use (pydantic)
+        from declab.server.settings import Settings
+
+        return Settings
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = ["Settings", "create_app", "serve"]
 

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from declab.server.jobs import Job, JobQueue
+from declab.server.lifeline import init_worker
 from declab.server.previews import PreviewCache
 from declab.server.worker import (
     JobFunction,
@@ -44,7 +45,6 @@ from declab.server.worker import (
     JobTask,
     execute_job,
     warm_worker,
-    worker_init,
 )
 from declab.store.catalog import RunCatalog
 from declab.store.runs import Precision
@@ -68,13 +68,14 @@ class ExecutorBackend:
 
 
 def local_backend(workers: int, *, warm: bool = True) -> ExecutorBackend:
-    """A pool of ``workers`` long-lived local processes (started with ``spawn``)."""
+    """A pool of ``workers`` long-lived local processes (started with ``spawn``),
+    each killed by the kernel when the server dies (:mod:`declab.server.lifeline`)."""
 
     def make() -> cf.Executor:
         return cf.ProcessPoolExecutor(
             max_workers=workers,
             mp_context=multiprocessing.get_context("spawn"),
-            initializer=worker_init,
+            initializer=init_worker,
             initargs=(os.getpid(), warm),
         )
 

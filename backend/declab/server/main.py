@@ -6,9 +6,10 @@ import argparse
 import logging
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from declab.server.settings import Settings
+if TYPE_CHECKING:  # imported when used: worker processes import this module first
+    from declab.server.settings import Settings
 
 __all__ = ["main", "serve", "serve_settings"]
 
@@ -56,6 +57,8 @@ def serve(
 
     Other settings come from ``DECLAB_*`` environment variables.
     """
+    from declab.server.settings import Settings
+
     overrides: dict[str, Any] = {"host": host, "port": port, "viewer": viewer}
     if viewer_port is not None:
         overrides["viewer_port"] = viewer_port
@@ -77,6 +80,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--viewer-control-port", type=int, help="default: viewer port + 1")
     parser.add_argument("--no-viewer", action="store_true", help="do not start the 3D viewer")
     args = parser.parse_args(argv)
+    from declab.server.settings import Settings
+
     overrides: dict[str, Any] = {"host": args.host, "port": args.port}
     if args.data:
         overrides["data_root"] = Path(args.data)

@@ -22,7 +22,6 @@ import errno
 import logging
 import os
 import sqlite3
-import threading
 import time
 import traceback
 from collections.abc import Callable
@@ -34,6 +33,7 @@ from typing import Any, Literal
 import pandas as pd
 
 from declab.server.jobs import JobQueue
+from declab.server.lifeline import guard
 from declab.server.previews import Preview, make_preview
 from declab.spec import ExperimentSpec
 from declab.store.catalog import RunRecord
@@ -129,21 +129,14 @@ def _store(uri: str, precision: Precision = "exact") -> RunStore:
 def worker_init(parent_pid: int | None = None, warm: bool = True) -> None:
     """Initialise a local worker process.
 
-    Starts a watchdog that ends this process when the server that started it
-    dies (a killed server must not leave workers behind that finish stale
-    attempts), and imports the simulation up front (``warm``). The MuJoCo
+    Ties this process to the server that started it (:func:`declab.server.lifeline.guard`:
+    a killed server must not leave workers behind that finish stale attempts;
+    the pool's initializer, :func:`~declab.server.lifeline.init_worker`, does so
+    before this module's imports), and imports the simulation up front (``warm``). The MuJoCo
     model and the compiled controller kernels are then built by the first job
     and stay cached in this process for every later one.
     """
-    parent = parent_pid if parent_pid is not None else os.getppid()
-
-    def watch() -> None:
-        while True:
-            time.sleep(0.5)
-            if os.getppid() != parent:
-                os._exit(3)
-
-    threading.Thread(target=watch, name="declab-parent-watchdog", daemon=True).start()
+    guard(parent_pid if parent_pid is not None else os.getppid())
     if not logging.getLogger().handlers:  # job tracebacks reach the server's output
         logging.basicConfig(
             level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s"
