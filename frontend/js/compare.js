@@ -199,14 +199,18 @@ export class CompareView {
   _chips() {
     return h(
       "div",
-      { class: "chips", role: "list", "aria-label": "runs being compared" },
-      this.ids.map((id, i) =>
-        h(
-          "span",
-          { class: "chip", role: "listitem", style: `--c:${runColor(i)}` },
-          h("span", { class: "swatch", "aria-hidden": "true" }),
-          this.labels()[id],
-          h("button", { type: "button", class: "chip-x", "aria-label": `Remove ${this.labels()[id]} from the comparison`, onclick: () => (this.remove(id), this.render()) }, "×"),
+      { class: "chips" },
+      h(
+        "ul",
+        { class: "chip-list", "aria-label": "runs being compared" },
+        this.ids.map((id, i) =>
+          h(
+            "li",
+            { class: "chip", style: `--c:${runColor(i)}` },
+            h("span", { class: "swatch", "aria-hidden": "true" }),
+            this.labels()[id],
+            h("button", { type: "button", class: "chip-x", "aria-label": `Remove ${this.labels()[id]} from the comparison`, onclick: () => (this.remove(id), this.render()) }, "×"),
+          ),
         ),
       ),
       this.ids.length ? h("button", { type: "button", class: "btn-small btn-quiet", onclick: () => (this.set([]), this.render()) }, "Clear") : null,
@@ -298,7 +302,7 @@ export class CompareView {
   }
 
   _paramsCard() {
-    return h("section", { class: "card", "aria-labelledby": "params-title" }, h("h3", { id: "params-title" }, "Parameters that differ"), h("div", { id: "params-body" }));
+    return h("section", { class: "card", "aria-labelledby": "params-title", tabindex: 0 }, h("h3", { id: "params-title" }, "Parameters that differ"), h("div", { id: "params-body" }));
   }
 
   _metricsCard() {
@@ -307,7 +311,7 @@ export class CompareView {
     // One row per run (16 runs stay inside the card, which scrolls), one column per metric.
     return h(
       "section",
-      { class: "card", "aria-labelledby": "cmp-metrics-title" },
+      { class: "card", "aria-labelledby": "cmp-metrics-title", tabindex: 0 },
       h("h3", { id: "cmp-metrics-title" }, "Metrics side by side"),
       h(
         "table",

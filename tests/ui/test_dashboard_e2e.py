@@ -22,6 +22,7 @@ from urllib.parse import urlparse
 import httpx
 import numpy as np
 import pytest
+from axecheck import axe_violations
 from PIL import Image
 
 pytestmark = pytest.mark.timeout(240)
@@ -92,6 +93,7 @@ def test_dashboard_opens_and_loads_fig3(session: dict[str, Any], lab: Any, artif
     assert page.locator(".welcome").is_visible()
     page.frame_locator("#viewer-frame").locator("canvas").first.wait_for()
     _shot(page, artifacts, "01-first-view.png")
+    assert axe_violations(page) == []  # the form and the queue
 
     page.select_option("#preset", "paper_fig3_tilt")
     page.wait_for_function(
@@ -253,6 +255,7 @@ def test_a_prts_run_shows_its_bode_plot_against_the_human_reference(
     assert "leg / support_tilt" in legend and "human leg" in legend  # simulated + reference
     page.locator("#bode .u-over").first.scroll_into_view_if_needed()
     _shot(page, artifacts, "06-bode.png")
+    assert axe_violations(page) == []  # a run's results with its Bode plot
 
 
 def test_long_traces_are_downsampled_for_display(session: dict[str, Any]) -> None:
