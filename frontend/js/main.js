@@ -10,7 +10,7 @@ import { LessonsView } from "./lessons.js";
 import { mountLive } from "./live.js";
 import { ResultsView } from "./results.js";
 import { RunList } from "./runs.js";
-import { ViewerLink } from "./viewer.js";
+import { ViewerLink, fitViewerFrame } from "./viewer.js";
 
 const app = {};
 
@@ -338,8 +338,13 @@ async function setupViewer() {
     );
     return;
   }
+  await app.viewer.ticket();
   box.replaceChildren(
-    h("iframe", { id: "viewer-frame", src: app.viewer.url, title: "3D view of the body (viser)", loading: "eager", allow: "fullscreen" }),
+    h(
+      "div",
+      { class: "viewer-stage", id: "viewer-stage" },
+      h("iframe", { id: "viewer-frame", src: app.viewer.url, title: "3D view of the body (viser)", loading: "eager", allow: "fullscreen" }),
+    ),
     h(
       "div",
       { class: "viewer-actions" },
@@ -364,6 +369,15 @@ async function setupViewer() {
       h("a", { href: app.viewer.url, target: "_blank", rel: "noopener", class: "btn-small btn-quiet", title: "Open the 3D view, with its full panel, in a new tab" }, "⤢"),
     ),
   );
+  fitViewerFrame($("#viewer-stage"), $("#viewer-frame"));
+}
+
+/** A new key: a new ticket, and the 3D view reloaded with it. */
+async function reloadViewer() {
+  const frame = $("#viewer-frame");
+  if (!frame || !app.viewer.proxied) return;
+  await app.viewer.ticket();
+  frame.src = app.viewer.url;
 }
 
 function onViewerState(state) {
@@ -438,6 +452,7 @@ async function init() {
     setApiKey(e.target.value.trim());
     checkHealth();
     app.queue.poll();
+    reloadViewer();
   });
   $("#launch").addEventListener("click", launchRun);
   $("#reset").addEventListener("click", async () => {

@@ -9,11 +9,18 @@
 //
 // With auth on, every request to the control endpoint carries the user's API
 // key as a bearer token (the header, never the URL): the viewer loads the runs
-// with that key, so it shows only what this user may read.
+// with that key, so it shows only what this user may read. The picture itself
+// comes through the lab server at /viewer/ (backend/declab/server/routes/
+// viewer_proxy.py), which an iframe enters with a cookie: `ticket()` asks for a
+// single-use ticket (POST /ui/viewer-ticket, the key in the header) first.
 
-import { apiKey, get } from "./api.js";
+import { apiKey, get, post } from "./api.js";
 
 const POLL_MS = 250;
+/** Narrowest width (CSS px) the viewer's page is laid out at. Below 36em (576 px)
+ * viser swaps its minimized floating panel for a phone "bottom sheet" that opens
+ * expanded over the body; a narrower box shows the 600 px page scaled down. */
+export const VIEWER_MIN_WIDTH = 600;
 const SEND_MS = 80;
 
 export class ViewerLink {
@@ -38,7 +45,10 @@ export class ViewerLink {
     }
     if (!config || !config.viewer_port) return false;
     const host = location.hostname.includes(":") ? `[${location.hostname}]` : location.hostname;
-    this.url = `${location.protocol}//${host}:${config.viewer_port}/`;
+    // The 3D picture through this server (/viewer/, behind its auth) where it
+    // offers that, else viser's own port.
+    this.url = config.viewer_path ? new URL(config.viewer_path, location.origin).href : `${location.protocol}//${host}:${config.viewer_port}/`;
+    this.proxied = Boolean(config.viewer_path);
     this.base = `${location.protocol}//${host}:${config.viewer_control_port}`;
     try {
       // /health needs no key: the viewer is there even before a key is entered
@@ -50,6 +60,22 @@ export class ViewerLink {
     }
     this._poll();
     return true;
+  }
+
+  /**
+   * Let this browser into /viewer/: with the user's key (header), the server
+   * sets a single-use ticket cookie scoped to /viewer, which the iframe's first
+   * request redeems for a viewer session. Nothing to do without a key (auth off,
+   * or not entered yet: the iframe then says to enter it).
+   */
+  async ticket() {
+    if (!this.proxied || !apiKey()) return false;
+    try {
+      await post("/ui/viewer-ticket");
+      return true;
+    } catch {
+      return false;
+    }
   }
 
   get available() {
@@ -118,4 +144,27 @@ export class ViewerLink {
       }
     }, SEND_MS);
   }
+}
+
+/**
+ * Keep the viewer's page at least VIEWER_MIN_WIDTH wide inside `stage`: in a
+ * narrower stage (a 1024 px window, a phone) the iframe is laid out at that
+ * width and scaled down to fit, so viser keeps its desktop layout with the
+ * control panel minimized (one click opens it) and the body stays in view.
+ * @param {HTMLElement} stage  the iframe's box (its CSS height is the view's)
+ * @param {HTMLIFrameElement} frame
+ */
+export function fitViewerFrame(stage, frame) {
+  const fit = () => {
+    const width = stage.clientWidth;
+    const height = stage.clientHeight;
+    if (!width || !height) return;
+    const scale = Math.min(1, width / VIEWER_MIN_WIDTH);
+    frame.style.width = `${width / scale}px`;
+    frame.style.height = `${height / scale}px`;
+    frame.style.transform = scale < 1 ? `scale(${scale})` : "";
+    stage.dataset.scale = scale.toFixed(3);
+  };
+  new ResizeObserver(fit).observe(stage);
+  fit();
 }

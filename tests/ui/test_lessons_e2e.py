@@ -1,6 +1,8 @@
 """End to end in chromium: a lesson walked as a student, shared links, the run
 table and a sweep's parallel coordinates, screenshots at 1440, 1024 and 390 px,
-and an accessibility check (labels, roles, contrast) of the main views.
+the 3D view clear of viser's panel at every width, and accessibility checks of
+the main views: axe-core (no serious or critical violations) and a hand-written
+one (labels, roles, contrast).
 
 Screenshots go to ``test-artifacts/ui/`` (git-ignored). Kept lean: three short
 runs for the sweep, one lesson run.
@@ -14,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from axecheck import axe_violations
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -48,6 +51,27 @@ def _ready(page: Any, url: str) -> None:
 def _a11y(page: Any) -> list[str]:
     problems: list[str] = page.evaluate(A11Y_JS)
     return problems
+
+
+def _assert_viewer_clear_of_its_panel(page: Any, width: int) -> None:
+    """The 3D view fits the window and shows the body, not viser's control panel.
+
+    Narrower than 36em (576 px) viser replaces its minimized floating panel by a
+    phone bottom sheet that opens over the body; the dashboard lays the viewer's
+    page out at 600 px at least (scaled down to fit), so the panel stays minimized.
+    """
+    stage = page.locator("#viewer-stage")
+    stage.scroll_into_view_if_needed()
+    box = stage.bounding_box()
+    assert box is not None and box["x"] >= 0 and box["x"] + box["width"] <= width, box
+    assert box["height"] >= 300, box
+    frame = page.frame_locator("#viewer-frame")
+    frame.locator("canvas").first.wait_for()
+    frame.get_by_text("DEC Lab 3D", exact=True).last.wait_for()  # the panel's title bar
+    inner = frame.locator(":root").evaluate("() => window.innerWidth")
+    assert inner >= 577, f"the viewer is laid out at {inner} px: viser's phone layout"
+    # The panel is minimized: its controls are not drawn over the body.
+    assert not frame.get_by_role("button", name="Refresh run list").is_visible()
 
 
 def test_a_student_walks_a_lesson(
@@ -88,6 +112,7 @@ def test_a_student_walks_a_lesson(
     page.wait_for_url("**/lessons/tilt-estimate")
     page.locator("#lesson-check-list .check-pass").wait_for()
     assert _a11y(page) == []
+    assert axe_violations(page) == []
     assert errors == []
     page.close()
 
@@ -119,8 +144,12 @@ def test_a_shared_run_link_opens_in_a_fresh_page(
                 plots = page.locator("#trace-cards").bounding_box()
                 assert viewer["x"] > plots["x"] + plots["width"] - 1
                 assert viewer["y"] < 400
+            _assert_viewer_clear_of_its_panel(page, width)
+            page.evaluate("() => window.scrollTo(0, 0)")
             page.screenshot(path=str(artifacts / f"run-link-{width}.png"))
+            page.locator(".viewer-card").screenshot(path=str(artifacts / f"viewer-{width}.png"))
             assert _a11y(page) == []
+            assert axe_violations(page) == []
             assert errors == []
         finally:
             ctx.close()
@@ -182,6 +211,7 @@ def test_run_table_sorts_by_a_metric_and_draws_a_sweep(
     assert any("ankle Kp" in x and "%" in x for x in labels), labels
     page.screenshot(path=str(artifacts / "runs-1440-parallel.png"), full_page=True)
     assert _a11y(page) == []
+    assert axe_violations(page) == []
 
     # The sweep's comparison: runs labelled and sorted by the swept value, in display units.
     page.get_by_role("button", name="Compare the sweep").click()
@@ -194,6 +224,7 @@ def test_run_table_sorts_by_a_metric_and_draws_a_sweep(
         "ankle Kp (P gain) 130 % of m·g·h",
     ], chips
     page.screenshot(path=str(artifacts / "compare-1440-sweep.png"), full_page=True)
+    assert axe_violations(page) == []
     # Reloading the address restores the same comparison.
     page.reload()
     page.wait_for_selector("body[data-ready='1']")

@@ -2,6 +2,10 @@
 the key each dashboard request carries, names only runs that key may read, and
 refuses requests without a valid key (or with one in the URL).
 
+The picture itself comes through the lab at ``/viewer/`` (page and WebSocket),
+entered with a single-use ticket cookie that ``POST /ui/viewer-ticket`` (the
+key in the header) sets for ``/viewer`` only, redeemed for a viewer session.
+
 A real ``python -m declab.server --auth on`` with the viewer (one 0.5 s run),
 driven over HTTP as the dashboard does, then in chromium with the user's key.
 """
@@ -135,6 +139,71 @@ def test_runs_load_with_the_callers_key_and_only_readable_ones_are_named(
     assert "viewer-auth" not in r.json()["status"]
 
 
+def _viser_socket(shared: SharedLab, cookie: str | None) -> Any:
+    import viser
+    from websockets.sync.client import connect
+
+    headers = {"Origin": shared.url}
+    if cookie:
+        headers["Cookie"] = cookie
+    return connect(
+        f"ws://127.0.0.1:{shared.port}/viewer",
+        additional_headers=headers,
+        subprotocols=[f"viser-v{viser.__version__}"],  # type: ignore[list-item]
+        open_timeout=10,
+        max_size=None,
+    )
+
+
+def test_the_3d_picture_needs_a_single_use_ticket(shared: SharedLab) -> None:
+    from websockets.exceptions import InvalidStatus
+
+    page = httpx.get(shared.url + "/viewer/", timeout=30)
+    assert page.status_code == 401 and "API key" in page.text
+    assert httpx.post(shared.url + "/ui/viewer-ticket", timeout=30).status_code == 401
+    with pytest.raises(InvalidStatus):
+        _viser_socket(shared, None)
+
+    answer = httpx.post(shared.url + "/ui/viewer-ticket", headers=shared.headers("alice"))
+    assert answer.status_code == 200, answer.text
+    cookie = answer.headers["set-cookie"]
+    attrs = {a.strip().split("=")[0].lower() for a in cookie.split(";")}
+    assert {"httponly", "path", "max-age", "samesite"} <= attrs, cookie
+    assert "Path=/viewer" in cookie and "samesite=strict" in cookie.lower()
+    ticket = answer.cookies["declab_viewer_ticket"]
+    assert ticket not in answer.text and shared.keys["alice"] not in cookie
+
+    ticket_cookie = {"declab_viewer_ticket": ticket}
+    page = httpx.get(shared.url + "/viewer/", cookies=ticket_cookie, timeout=30)
+    assert page.status_code == 200 and "Viser" in page.text
+    session = page.cookies["declab_viewer_session"]
+    assert "Path=/viewer" in page.headers["set-cookie"]
+    # single use: the same ticket again is refused; a made-up session too
+    assert httpx.get(shared.url + "/viewer/", cookies=ticket_cookie).status_code == 401
+    bad = {"declab_viewer_session": "x" * 43}
+    assert httpx.get(shared.url + "/viewer/", cookies=bad).status_code == 401
+    with pytest.raises(InvalidStatus):
+        _viser_socket(shared, "declab_viewer_session=" + "x" * 43)
+
+    # the session opens the page again and viser's WebSocket through the lab
+    assert httpx.get(shared.url + "/viewer/", cookies={"declab_viewer_session": session}).is_success
+    with _viser_socket(shared, f"declab_viewer_session={session}") as ws:
+        assert ws.subprotocol is not None and ws.subprotocol.startswith("viser-v")
+        assert ws.recv(timeout=10)  # the scene, as viser sends it to a new client
+    # another site's page may not use the session (Origin checked)
+    from websockets.sync.client import connect
+
+    with pytest.raises(InvalidStatus):
+        connect(
+            f"ws://127.0.0.1:{shared.port}/viewer",
+            additional_headers={
+                "Origin": "http://evil.example",
+                "Cookie": f"declab_viewer_session={session}",
+            },
+            open_timeout=10,
+        )
+
+
 def test_the_dashboard_sends_its_key_to_the_viewer(
     shared: SharedLab, browser: Any, tmp_path: Path
 ) -> None:
@@ -151,6 +220,8 @@ def test_the_dashboard_sends_its_key_to_the_viewer(
     page = ctx.new_page()
     page.set_default_timeout(60_000)
     sent: list[tuple[str, str | None]] = []
+    seen: list[str] = []
+    page.on("request", lambda req: seen.append(req.url))
     page.on(
         "request",
         lambda req: (
@@ -165,6 +236,9 @@ def test_the_dashboard_sends_its_key_to_the_viewer(
         page.goto(f"{shared.url}/runs/{run}")
         page.wait_for_selector("body[data-ready='1']")
         page.locator("#viewer-frame").wait_for()
+        # the picture through the lab (/viewer/, entered with the ticket cookie)
+        assert page.locator("#viewer-frame").get_attribute("src") == f"{shared.url}/viewer/"
+        page.frame_locator("#viewer-frame").locator("canvas").first.wait_for()
         deadline = time.monotonic() + 60
         while control(shared, "GET", "bob").json()["runs"] != [run]:
             assert time.monotonic() < deadline, "the viewer never showed the run"
@@ -178,4 +252,5 @@ def test_the_dashboard_sends_its_key_to_the_viewer(
     assert posts, "the dashboard never talked to the viewer"
     assert all(auth == f"Bearer {key}" for _url, auth in posts)
     assert all("dl_" not in url for url, _auth in sent)
+    assert not any(f":{shared.viewer_port}/" in url for url in seen), "viser's own port was used"
     assert errors == []

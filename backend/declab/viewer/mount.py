@@ -12,6 +12,9 @@
 * ``GET /ui/human-likeness-scale``: a yardstick for the human-likeness score,
   the score of one human condition's group mean against the other's reference
   (eyes open against eyes closed, and the reverse);
+* ``POST /ui/viewer-ticket`` and ``/viewer/`` (page and WebSocket): the 3D
+  viewer through this server, behind its auth
+  (:mod:`declab.server.routes.viewer_proxy`);
 * ``index.html`` for the dashboard's own addresses (``/runs``, ``/runs/<id>``,
   ``/compare?runs=a,b``, ``/lessons``, ``/lessons/<id>``), so a shared or
   reloaded link opens the same view (the page reads its address);
@@ -69,7 +72,12 @@ def mount_frontend(
     control = viewer_control_port
     if control is None and viewer_port is not None:
         control = viewer_port + 1
-    config = {"viewer_port": viewer_port, "viewer_control_port": control}
+    config = {
+        "viewer_port": viewer_port,
+        "viewer_control_port": control,
+        # the same viewer through this server (and its auth): routes/viewer_proxy.py
+        "viewer_path": "/viewer/" if viewer_port is not None else None,
+    }
 
     @app.get("/ui/config.json", include_in_schema=False)
     def ui_config() -> dict[str, Any]:
@@ -112,6 +120,11 @@ def mount_frontend(
     for path in VIEW_PATHS:
         app.add_api_route(path, view, methods=["GET"], include_in_schema=False)
 
+    # /ui/viewer-ticket and the /viewer/ proxy, before the static files catch every path.
+    from declab.server.routes import viewer_proxy
+
+    app.state.viewer_port = viewer_port
+    app.include_router(viewer_proxy.router)
     _describe_spec_fields(app)
     app.mount("/", StaticFiles(directory=root, html=True), name="frontend")
 
