@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import logging
+import socket
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -11,30 +13,96 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # imported when used: worker processes import this module first
     from declab.server.settings import Settings
 
-__all__ = ["main", "serve", "serve_settings"]
+__all__ = ["PortInUseError", "check_ports", "main", "serve", "serve_settings"]
+
+
+class PortInUseError(SystemExit):
+    """A port the server needs cannot be listened on. A :class:`SystemExit`:
+    uncaught, Python prints its one line (no traceback) and exits with status 1."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(f"declab: error: {message}")
+
+
+def _check_port(host: str, port: int, what: str, option: str) -> None:
+    """Raise :class:`PortInUseError` when ``host:port`` cannot be listened on
+    (as uvicorn binds: ``SO_REUSEADDR``, so a port in TIME_WAIT is free)."""
+    if port == 0:
+        return
+    try:
+        infos = socket.getaddrinfo(
+            host or None, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE
+        )
+    except socket.gaierror as exc:
+        raise PortInUseError(
+            f"cannot listen on {host}:{port} for {what} ({exc.strerror})"
+        ) from None
+    family, kind, proto, _name, address = infos[0]
+    with socket.socket(family, kind, proto) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind(address)
+            probe.listen(1)
+        except OSError as exc:
+            if exc.errno == errno.EADDRINUSE:
+                raise PortInUseError(
+                    f"port {port} is in use ({what} on {host}; another server may be running: "
+                    f"stop it or choose another port with {option})"
+                ) from None
+            raise PortInUseError(
+                f"cannot listen on {host}:{port} for {what} ({exc.strerror}; "
+                f"choose another port with {option})"
+            ) from None
+
+
+def check_ports(settings: Settings) -> None:
+    """Every port ``settings`` listen on is free (the API's, and the 3D viewer's
+    two when it is on); else :class:`PortInUseError` naming the port and option."""
+    _check_port(settings.host, settings.port, "the API and dashboard", "--port")
+    if settings.viewer:
+        viewer, control = settings.viewer_ports
+        no_viewer = "--viewer-port, or start without it: --no-viewer"
+        _check_port(settings.viewer_host, viewer, "the 3D viewer", no_viewer)
+        control_option = "--viewer-control-port, or --no-viewer"
+        _check_port(settings.viewer_host, control, "the 3D viewer's sync endpoint", control_option)
 
 
 def serve_settings(settings: Settings) -> None:
-    """Start the workers and uvicorn for ``settings``; blocks until stopped."""
+    """Start the workers and uvicorn for ``settings``; blocks until stopped.
+
+    Raises:
+        PortInUseError: A port is taken (checked before anything starts).
+    """
+    check_ports(settings)
     import uvicorn
 
     from declab.server.app import create_app
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
+    log = logging.getLogger(__name__)
     viewer = None
     if settings.viewer:
         from declab.viewer.app import start_viewer
 
-        port = settings.viewer_port if settings.viewer_port is not None else settings.port + 1
+        port, control_port = settings.viewer_ports
         viewer = start_viewer(
             port,
             f"http://{_client_host(settings.host)}:{settings.port}",
-            host=settings.host,
-            control_port=settings.viewer_control_port,
+            host=settings.viewer_host,
+            control_port=control_port,
         )
-        logging.getLogger(__name__).info(
-            "3D viewer on port %d (sync on %d)", viewer.port, viewer.control.port
+        log.info(
+            "3D viewer on %s port %d (sync on %d)",
+            settings.viewer_host,
+            viewer.port,
+            viewer.control.port,
         )
+        if settings.viewer_host != settings.host:
+            log.info(
+                "the 3D viewer listens on %s only (the API on %s): --viewer-public opens it",
+                settings.viewer_host,
+                settings.host,
+            )
     ports = (viewer.port, viewer.control.port) if viewer is not None else None
     app = create_app(settings, viewer_ports=ports)
     try:
@@ -79,6 +147,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--viewer-port", type=int, help="3D viewer port (default: port + 1)")
     parser.add_argument("--viewer-control-port", type=int, help="default: viewer port + 1")
     parser.add_argument("--no-viewer", action="store_true", help="do not start the 3D viewer")
+    parser.add_argument(
+        "--viewer-public",
+        action="store_true",
+        help="let the 3D viewer listen on --host too (default: on 127.0.0.1 only)",
+    )
     args = parser.parse_args(argv)
     from declab.server.settings import Settings
 
@@ -96,4 +169,6 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.viewer_control_port is not None:
         overrides["viewer_control_port"] = args.viewer_control_port
     overrides["viewer"] = not args.no_viewer
+    if args.viewer_public:
+        overrides["viewer_public"] = True
     serve_settings(Settings(**overrides))

@@ -79,6 +79,11 @@ class Settings(BaseSettings):
         description="the dashboard's static files, served at / when index.html is there",
     )
     viewer: bool = Field(default=True, description="start the viser 3D viewer beside the API")
+    viewer_public: bool = Field(
+        default=False,
+        description="bind the 3D viewer's ports to host like the API; by default they "
+        "listen on 127.0.0.1 whatever host is (the viser page has no login)",
+    )
     viewer_port: int | None = Field(
         default=None, ge=0, le=65_535, description="the 3D viewer's port; default: port + 1"
     )
@@ -187,6 +192,22 @@ class Settings(BaseSettings):
         if self.auth == "auto":
             return not is_loopback(self.host)
         return self.auth == "on"
+
+    @property
+    def viewer_host(self) -> str:
+        """Where the 3D viewer listens: ``host`` when that is a loopback address
+        or :attr:`viewer_public` is set, else ``127.0.0.1``."""
+        if self.viewer_public or is_loopback(self.host):
+            return self.host
+        return "127.0.0.1"
+
+    @property
+    def viewer_ports(self) -> tuple[int, int]:
+        """The viewer's port and its sync endpoint's, as asked for (0: any free one)."""
+        viewer = self.viewer_port if self.viewer_port is not None else self.port + 1
+        if self.viewer_control_port is not None:
+            return viewer, self.viewer_control_port
+        return viewer, (0 if viewer == 0 else viewer + 1)
 
     @property
     def db_path(self) -> Path:

@@ -1,0 +1,153 @@
+"""The server's ports: a busy one is one clear line, and the 3D viewer listens on
+loopback only unless it is opened explicitly."""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from declab.server import main as server_main
+from declab.server.main import PortInUseError, check_ports
+from declab.server.settings import Settings
+from serverproc import child_env, free_port
+
+
+@pytest.fixture
+def busy() -> Iterator[int]:
+    """A port someone else listens on (127.0.0.1)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen(1)
+        yield int(s.getsockname()[1])
+
+
+def _serve(
+    tmp_path: Path, *args: str, module: str = "declab.server"
+) -> subprocess.CompletedProcess[str]:
+    command = [sys.executable, "-m", module, *args, "--data", str(tmp_path / "data")]
+    return subprocess.run(
+        command, env=child_env(DECLAB_WORKERS="0"), capture_output=True, text=True, timeout=60
+    )
+
+
+@pytest.mark.parametrize(
+    "module", [["declab.server"], ["declab.cli", "serve"]], ids=["-m declab.server", "declab serve"]
+)
+def test_a_busy_api_port_is_one_line(tmp_path: Path, busy: int, module: list[str]) -> None:
+    started = time.monotonic()
+    proc = _serve(tmp_path, *module[1:], "--port", str(busy), module=module[0])
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 1, proc.stderr
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert lines[0].startswith(f"declab: error: port {busy} is in use (the API and dashboard")
+    assert "--port" in lines[0]
+    assert time.monotonic() - started < 30
+    assert not (tmp_path / "data").exists()  # refused before anything started
+
+
+def test_a_busy_viewer_port_is_one_line(tmp_path: Path, busy: int) -> None:
+    proc = _serve(tmp_path, "--port", str(free_port()), "--viewer-port", str(busy))
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 1 and len(lines) == 1, proc.stderr
+    assert lines[0].startswith(f"declab: error: port {busy} is in use (the 3D viewer on 127.0.0.1")
+    assert "--viewer-port" in lines[0] and "--no-viewer" in lines[0]
+
+
+def test_a_busy_viewer_sync_port_is_named() -> None:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen(1)
+        control = int(s.getsockname()[1])
+        settings = Settings(port=free_port(), viewer_port=free_port(), viewer_control_port=control)
+        with pytest.raises(PortInUseError) as caught:
+            check_ports(settings)
+    message = str(caught.value)
+    assert message.startswith(f"declab: error: port {control} is in use (the 3D viewer's sync")
+    assert "--viewer-control-port" in message
+    # Free again: nothing to say; and without the viewer its ports are not checked.
+    check_ports(settings)
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen(1)
+        taken = int(s.getsockname()[1])
+        check_ports(Settings(port=free_port(), viewer=False, viewer_port=taken))
+
+
+def test_a_host_that_cannot_be_bound_is_one_line() -> None:
+    with pytest.raises(PortInUseError, match=r"^declab: error: cannot listen on 192\.0\.2\.1:"):
+        check_ports(Settings(host="192.0.2.1", port=free_port(), viewer=False))
+
+
+def test_the_viewer_ports_follow_the_api_port() -> None:
+    assert Settings(port=9000).viewer_ports == (9001, 9002)
+    assert Settings(port=9000, viewer_port=7000).viewer_ports == (7000, 7001)
+    assert Settings(viewer_port=7000, viewer_control_port=5).viewer_ports == (7000, 5)
+    assert Settings(viewer_port=0).viewer_ports == (0, 0)
+
+
+@pytest.mark.parametrize(
+    ("host", "public", "expected"),
+    [
+        ("127.0.0.1", False, "127.0.0.1"),
+        ("localhost", False, "localhost"),
+        ("::1", False, "::1"),
+        ("0.0.0.0", False, "127.0.0.1"),
+        ("192.168.1.20", False, "127.0.0.1"),
+        ("0.0.0.0", True, "0.0.0.0"),
+        ("192.168.1.20", True, "192.168.1.20"),
+    ],
+)
+def test_the_viewer_listens_on_loopback_unless_opened(
+    host: str, public: bool, expected: str
+) -> None:
+    assert Settings(host=host, viewer_public=public).viewer_host == expected
+
+
+def test_serve_binds_the_viewer_to_loopback_on_a_public_api(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    """What ``python -m declab.server --host 0.0.0.0 [--viewer-public]`` hands the
+    viewer and uvicorn (both replaced here: nothing listens)."""
+    import uvicorn
+
+    import declab.viewer.app as viewer_app
+
+    calls: list[dict[str, Any]] = []
+
+    class Handle:
+        port, control = 0, type("Control", (), {"port": 0})()
+
+        def stop(self) -> None:
+            calls.append({"stopped": True})
+
+    def start_viewer(port: int, api: str, **kwargs: Any) -> Handle:
+        calls.append({"viewer_port": port, "api": api, **kwargs})
+        return Handle()
+
+    def run(_app: Any, **kwargs: Any) -> None:
+        calls.append({"uvicorn": kwargs})
+
+    monkeypatch.setattr(viewer_app, "start_viewer", start_viewer)
+    monkeypatch.setattr(uvicorn, "run", run)
+    monkeypatch.setattr(server_main, "check_ports", lambda _settings: None)
+    api = free_port()
+    common = ["--port", str(api), "--data", str(tmp_path / "data"), "--workers", "0"]
+    server_main.main(["--host", "0.0.0.0", *common])
+    assert calls[0]["host"] == "127.0.0.1" and calls[0]["viewer_port"] == api + 1
+    assert calls[0]["control_port"] == api + 2
+    assert calls[0]["api"] == f"http://127.0.0.1:{api}"
+    assert calls[1]["uvicorn"]["host"] == "0.0.0.0"
+    calls.clear()
+    server_main.main(["--host", "0.0.0.0", "--viewer-public", *common])
+    assert calls[0]["host"] == "0.0.0.0"
+    calls.clear()
+    monkeypatch.setenv("DECLAB_VIEWER_PUBLIC", "1")  # what `declab serve` and the image read
+    server_main.main(["--host", "0.0.0.0", *common])
+    assert calls[0]["host"] == "0.0.0.0"
