@@ -118,14 +118,21 @@ def start_viewer(
     host: str = "127.0.0.1",
     control_port: int | None = None,
     api_key: str | None = None,
+    viser_host: str | None = None,
 ) -> ViewerHandle:
     """Start the viewer on ``host:port`` (0: any free port) for the lab at ``api_base_url``.
 
     The control endpoint listens on ``control_port`` (default: ``port + 1``,
-    or any free port when ``port`` is 0). Returns at once; the viewer runs in
-    background threads until :meth:`ViewerHandle.stop`.
+    or any free port when ``port`` is 0). viser itself listens on
+    ``viser_host`` (default ``host``): a lab with auth on can pass
+    ``"127.0.0.1"`` so that the picture is reached only through the lab's
+    ``/viewer/`` proxy and its ticket (:mod:`declab.server.routes.viewer_proxy`).
+    Returns at once; the viewer runs in background threads until
+    :meth:`ViewerHandle.stop`.
     """
-    server = viser.ViserServer(host=host, port=port, label="DEC Lab 3D", verbose=False)
+    server = viser.ViserServer(
+        host=viser_host or host, port=port, label="DEC Lab 3D", verbose=False
+    )
     viewer = Viewer(server, RunApi(api_base_url, api_key))
     if control_port is None:
         control_port = 0 if port == 0 else server.get_port() + 1
