@@ -294,7 +294,7 @@ export class CompareView {
               const f = this.fieldLabel(k);
               return h("th", { scope: "col", title: k }, `${f.label}${f.unit ? ` (${f.unit})` : ""}`);
             }))),
-            h("tbody", {}, ids.map((id, i) => h("tr", {}, h("th", { scope: "row", style: `color:${runColor(i)}` }, labels[id]), keys.map((k) => h("td", {}, value(k, this.records[id]?.params?.[k])))))),
+            h("tbody", {}, ids.map((id, i) => h("tr", {}, h("th", { scope: "row" }, h("span", { class: "swatch row-swatch", style: `--c:${runColor(i)}`, "aria-hidden": "true" }), labels[id]), keys.map((k) => h("td", {}, value(k, this.records[id]?.params?.[k])))))),
           )
         : h("p", { class: "hint" }, "The runs have the same parameters."),
       h("p", { class: "hint" }, `${all.length - keys.length} parameters are the same in every run.`),
@@ -327,7 +327,7 @@ export class CompareView {
             h(
               "tr",
               {},
-              h("th", { scope: "row", style: `color:${runColor(i)}` }, labels[id]),
+              h("th", { scope: "row" }, h("span", { class: "swatch row-swatch", style: `--c:${runColor(i)}`, "aria-hidden": "true" }), labels[id]),
               h("td", {}, this.records[id]?.outcome || "–"),
               keys.map((k) => {
                 const v = this.records[id]?.metrics?.[k];
