@@ -134,7 +134,8 @@ def _upstream(app: Any) -> tuple[str, int] | None:
     port: int | None = getattr(app.state, "viewer_port", None)
     if port is None:
         return None
-    host = str(app.state.lab.settings.host)
+    settings = app.state.lab.settings
+    host = str(getattr(settings, "viewer_host", settings.host))  # where main.py binds viser
     if host in ("0.0.0.0", "::", ""):
         host = "127.0.0.1"
     return (f"[{host}]" if ":" in host else host), port
