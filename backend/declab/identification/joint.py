@@ -104,7 +104,7 @@ class Identification:
         prior: ``{name: typical value}`` (edge units).
         fitted: ``{name: value}`` (edge units) of the best start.
         scores_before, scores_after: ``{condition: {segment: distance}}`` at
-            the prior centres and at the fit.
+            the first start (``initial``, else the prior centres) and at the fit.
         starts: Every start's result.
         identifiability: Confidence intervals and correlations at the fit.
         n_evaluations: Parameter points simulated (each runs every condition).
@@ -301,13 +301,15 @@ def identify(
     ev = _JointEvaluator(tasks, len(conditions), pool, progress, max_evaluations)
     n = len(params)
     try:
-        first = ev.many([mu])[0]
-        if all(e.fell for e in first):
-            raise ParameterError("prior", prior, "a prior parameter set whose body stands")
         x_first = mu.copy()
         for i, p in enumerate(params):
             if initial and p.name in initial:
                 x_first[i] = np.clip(p.normalise(float(initial[p.name])), 0.0, 1.0)
+        # "Before" is the first start: the initial values, else the prior centres.
+        first = ev.many([x_first])[0]
+        if all(e.fell for e in first):
+            start = _values(params, x_first)
+            raise ParameterError("initial", start, "a first start whose body stands")
         points = [x_first, *_lhs_starts(n, starts - 1, seed)]
         # Each start gets an equal share of the budget, keeping one Jacobian's worth.
         reserve = n + 1
