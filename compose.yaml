@@ -19,10 +19,15 @@ services:
     <<: *image
     ports:             # every port the lab serves on (DECLAB_PORT, +1, +2 in the container)
       - "8000:8000"   # API + dashboard
+      # The 3D viewer and its sync endpoint: the dashboard reaches them through
+      # /viewer/ on 8000 (with a ticket when auth is on); bound to 0.0.0.0 the lab
+      # keeps them on the container's loopback unless DECLAB_VIEWER_PUBLIC=1, which
+      # these two mappings then publish.
       - "8001:8001"   # 3D viewer
       - "8002:8002"   # viewer sync
     environment:
       DECLAB_AUTH: ${DECLAB_AUTH:-auto}
+      DECLAB_VIEWER_PUBLIC: ${DECLAB_VIEWER_PUBLIC:-0}
       DECLAB_DASK_SCHEDULER: ${DECLAB_DASK_SCHEDULER:-}
       DECLAB_MAX_DURATION_S: ${DECLAB_MAX_DURATION_S:-600}
       DECLAB_MAX_SWEEP_SIZE: ${DECLAB_MAX_SWEEP_SIZE:-1000}
