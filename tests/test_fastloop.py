@@ -280,24 +280,37 @@ def test_engine_choice_and_fallback() -> None:
         mujoco.set_mjcb_control(None)
 
 
-def test_support_force_is_the_support_drive_force() -> None:
-    rng = np.random.default_rng(5)
-    profile = np.cumsum(rng.standard_normal((50, 2)) * 1e-4, axis=0)
-    drive = SupportDrive(profile, 0.001)
-    for k in (0, 17, 49):
-        q, v, mass = rng.standard_normal(2), rng.standard_normal(2), 1e6 + rng.random(2)
-        expected = drive.force(k, q, v, mass)
-        got = [
-            support_force(
-                drive.acceleration[k, i],
-                drive.position[k, i],
-                drive.velocity[k, i],
-                drive.kp,
-                drive.kd,
-                q[i],
-                v[i],
-                mass[i],
-            )
-            for i in range(2)
-        ]
-        assert got == list(expected)
+def test_the_support_drive_is_a_feed_forward_pd_on_the_commanded_profile() -> None:
+    """Against the analytic expectation, not the function itself: for the
+    quadratic profile p(t) = a t^2 / 2 (per axis), the drive's velocity and
+    acceleration are its finite differences (a t and a, away from the ends),
+    and the force is ``M (a + kp (p - q) + kd (p' - v))``."""
+    dt, a = 0.001, np.array([0.3, -0.02])  # m/s^2, rad/s^2
+    t = dt * np.arange(60)
+    drive = SupportDrive(0.5 * a * t[:, None] ** 2, dt)
+    k = 30
+    np.testing.assert_allclose(drive.acceleration[k], a, rtol=1e-6)
+    # a backward difference: the slope at the middle of the last step
+    np.testing.assert_allclose(drive.velocity[k], a * (t[k] - dt / 2), rtol=1e-6)
+    # Lagging the profile in position and velocity: feed-forward plus both PD terms.
+    q = drive.position[k] - np.array([1e-3, 2e-3])  # lagging by 1 mm, 2 mrad
+    v = drive.velocity[k] - np.array([0.01, -0.05])
+    mass = np.array([2.0e6, 3.0e5])
+    expected = mass * (a + drive.kp * np.array([1e-3, 2e-3]) + drive.kd * np.array([0.01, -0.05]))
+    np.testing.assert_allclose(drive.force(k, q, v, mass), expected, rtol=1e-6)
+    # The scalar form the callback compiles gives the same, axis by axis.
+    for i in range(2):
+        got = support_force(
+            drive.acceleration[k, i],
+            drive.position[k, i],
+            drive.velocity[k, i],
+            drive.kp,
+            drive.kd,
+            q[i],
+            v[i],
+            mass[i],
+        )
+        assert got == pytest.approx(expected[i], rel=1e-6)
+    # Tracking exactly: the force is the feed-forward alone, M a.
+    exact = drive.force(k, drive.position[k], drive.velocity[k], mass)
+    np.testing.assert_allclose(exact, mass * drive.acceleration[k], rtol=0, atol=0)
