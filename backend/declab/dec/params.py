@@ -156,8 +156,10 @@ def _deg(x: float) -> float:
 #: Support tilt estimate: velocity threshold 0.18 deg/s and gain 0.75 (paper,
 #: Sec. III.I, after Maurer et al. 2006, ref. [10]).
 PAPER_TILT = EstimateParams(enabled=True, gain=0.75, threshold=_deg(0.18), lowpass=0.0, delay=0.12)
-#: Gravity estimate: human-like gain < 1 (paper, Sec. V); threshold and delay
-#: chosen so the lumped delay is about 180 ms (servo 60 ms + 120 ms, Sec. II.A).
+#: Gravity estimate: human-like gain < 1 (paper, Sec. V). The 120 ms estimate
+#: delays of the paper set act in parallel with the 60 ms servo, so no path of
+#: this set has the paper's lumped 180 ms (Sec. II.A); the human-like sets
+#: (:mod:`declab.dec.human`) fit the estimate delay within 150-220 ms.
 PAPER_GRAVITY = EstimateParams(enabled=True, gain=0.8, threshold=_deg(0.1), lowpass=0.0, delay=0.12)
 #: Support-acceleration estimate: a human-like gain < 1; with the 120 ms delay a
 #: gain of 0.3 and a 100 ms low-pass keep the up-going coupling loop stable in
