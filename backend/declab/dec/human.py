@@ -1,12 +1,18 @@
 """The human-like DEC parameter sets: fitted to the Freiburg human FRFs.
 
-One set per body (SIP, DIP, humanoid), identified by
-``benchmarks/human_likeness.py --fit`` with :func:`declab.identification.identify`:
-the eyes-closed and eyes-open 1 deg PRTS tilt FRFs (leg and trunk in space)
-of the Freiburg normal subjects fitted jointly with shared parameters (only
-the vision switch differs), every parameter bounded by and regularised
-towards its physiological range (:mod:`declab.dec.physiology`). Provenance,
-scores and the validation on other conditions: ``docs/physiology.md``.
+One set per body (SIP, DIP, humanoid), fitted (2026-12-15) to the Freiburg
+normal subjects' 1 deg PRTS tilt FRFs (leg and trunk in space), every value
+inside its physiological range (:mod:`declab.dec.physiology`), sequentially:
+the eyes-closed FRFs with :func:`declab.fit.fit_parameters` (least squares
+and differential evolution over the servo, passive, delay, muscle and
+estimate parameters, the hip's controlled variable compared), then, with
+everything else fixed, the visual weights, threshold and delay on the
+eyes-open FRFs (only the vision switch differs between the conditions). The
+humanoid takes the DIP's ankle and hip; the SIP was fitted on its own. The
+joint identification (``benchmarks/human_likeness.py --fit``,
+:func:`declab.identification.identify`) started from these values trades
+the eyes-closed fit for the eyes-open one and was not adopted. Provenance,
+scores, limits and the validation on other conditions: ``docs/physiology.md``.
 
 Values are in the library's units (SI; servo and passive gains as fractions
 of the module's m g h), as changes to the paper's defaults
