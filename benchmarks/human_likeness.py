@@ -108,7 +108,7 @@ def score_presets(bodies: list[str]) -> list[dict[str, object]]:
 def parameter_check(bodies: list[str]) -> list[str]:
     """Lines on the default sets: ranges and the ankle's net stiffness."""
     from declab.dec.params import default_module_params
-    from declab.dec.physiology import physiological_range
+    from declab.dec.physiology import edge_values, physiological_range
     from declab.experiment import build_body
     from declab.spec import BodySpec
 
@@ -118,7 +118,7 @@ def parameter_check(bodies: list[str]) -> list[str]:
         outside = []
         for j, joint in enumerate(chain.joint_names):
             p = default_module_params(joint, j, chain.name)
-            for name, value in _edge_values(p).items():
+            for name, value in edge_values(p).items():
                 row = physiological_range(joint, name)
                 if row is not None and not row.contains(value):
                     outside.append(f"{joint}.{name}={value:g} not in [{row.lower}, {row.upper}]")
@@ -130,29 +130,6 @@ def parameter_check(bodies: list[str]) -> list[str]:
             f" ({'above' if net > 1 else 'NOT above'} m g h)"
         )
     return lines
-
-
-def _edge_values(p: object) -> dict[str, float]:
-    from declab.dec.params import ESTIMATES, ModuleParams
-    from declab.units import to_deg
-
-    assert isinstance(p, ModuleParams)
-    out = {
-        "kp_mgh": p.kp,
-        "kd_mgh": p.kd,
-        "ki_mgh": p.ki,
-        "passive_k_mgh": p.passive_k,
-        "passive_d_mgh": p.passive_d,
-        "servo_delay_ms": p.servo_delay * 1e3,
-    }
-    for name in (*ESTIMATES, "vision"):
-        e = getattr(p, name)
-        if name != "vision" and not e.enabled:
-            continue
-        out[f"{name}.gain"] = e.gain
-        out[f"{name}.threshold"] = float(to_deg(e.threshold))
-        out[f"{name}.delay_ms"] = e.delay * 1e3
-    return out
 
 
 def fit(body: str, budget: int, workers: int, starts: int, initial: str | None) -> None:

@@ -7,32 +7,9 @@ import pytest
 from declab.body import dip, humanoid, n_link, sip
 from declab.dec.chain import DecChain
 from declab.dec.human import HUMAN_SETS
-from declab.dec.params import ESTIMATES, ModuleParams, default_module_params, paper_module_params
-from declab.dec.physiology import PHYSIOLOGY, physiological_range
+from declab.dec.params import default_module_params, paper_module_params
+from declab.dec.physiology import PHYSIOLOGY, edge_values, physiological_range
 from declab.errors import ParameterError
-from declab.units import to_deg
-
-
-def _edge(p: ModuleParams) -> dict[str, float]:
-    """A module's parameters in the physiology table's names and edge units."""
-    out = {
-        "kp_mgh": p.kp,
-        "kd_mgh": p.kd,
-        "ki_mgh": p.ki,
-        "passive_k_mgh": p.passive_k,
-        "passive_d_mgh": p.passive_d,
-        "servo_delay_ms": p.servo_delay * 1e3,
-        "muscle_lowpass_ms": p.muscle_lowpass * 1e3,
-    }
-    for name in (*ESTIMATES, "vision"):
-        e = getattr(p, name)
-        if name != "vision" and not e.enabled:
-            continue
-        out[f"{name}.gain"] = e.gain
-        out[f"{name}.threshold"] = float(to_deg(e.threshold))
-        out[f"{name}.delay_ms"] = e.delay * 1e3
-        out[f"{name}.lowpass_ms"] = e.lowpass * 1e3
-    return out
 
 
 @pytest.mark.parametrize("body", sorted(HUMAN_SETS))
@@ -42,7 +19,7 @@ def test_every_fitted_value_lies_in_its_physiological_range(body: str) -> None:
     for j, joint in enumerate(chain.joint_names):
         fitted = HUMAN_SETS[body].get(joint, {})
         p = default_module_params(joint, j, chain.name)
-        for name, value in _edge(p).items():
+        for name, value in edge_values(p).items():
             top = name.split(".")[0]
             if top not in fitted and name.replace("_mgh", "").replace("_ms", "") not in fitted:
                 continue  # a paper default the fit left alone

@@ -61,11 +61,11 @@ from declab.analysis.plots import bode_plot
 from declab.analysis.reference import ReferenceFrf, load_reference, relative_errors
 from declab.analysis.report import prts_frfs
 from declab.dec.params import ESTIMATES, default_module_params
+from declab.dec.physiology import edge_values
 from declab.errors import ParameterError, check_range
 from declab.experiment import build_body, run_experiment
 from declab.spec import BodySpec, EstimateSpec, ExperimentSpec, ModuleSpec
 from declab.trial import Trial
-from declab.units import to_deg
 
 __all__ = [
     "DEFAULT_BOUNDS",
@@ -592,9 +592,8 @@ def _optimise(
 
     def jac(x: FloatArray, *_: Any) -> FloatArray:
         f0 = fun(x)
-        steps = np.where(x + fd_step <= 1.0, fd_step, -fd_step)
-        points = [x + steps[i] * np.eye(n)[i] for i in range(n)]
-        cols = [(ev.residuals(e) - f0) / steps[i] for i, e in enumerate(ev.many(points))]
+        steps, points = fd_points(x, fd_step)
+        cols = [(ev.residuals(e) - f0) / h for e, h in zip(ev.many(points), steps, strict=True)]
         return np.column_stack(cols)
 
     try:
@@ -638,6 +637,14 @@ def _optimise(
 
 
 # ------------------------------------------------------------------ helpers
+def fd_points(x: FloatArray, fd_step: float) -> tuple[FloatArray, list[FloatArray]]:
+    """Forward-difference steps and points around ``x`` (normalised, (n,)):
+    ``x + h_i e_i`` with ``h_i = fd_step``, or ``-fd_step`` where a step up
+    would leave the unit box."""
+    steps = np.where(x + fd_step <= 1.0, fd_step, -fd_step)
+    return steps, [x + steps[i] * np.eye(x.size)[i] for i in range(x.size)]
+
+
 def _with_cycles(raw: dict[str, Any], cycles: int) -> dict[str, Any]:
     """The spec with every PRTS set to ``cycles`` cycles and the duration to match."""
     if isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 2:
@@ -683,23 +690,8 @@ def _current(raw: Mapping[str, Any], joints: Sequence[str], p: FitParameter) -> 
     body = build_body(BodySpec.model_validate(raw["body"])).name if "body" in raw else None
     parameter_set = str(raw.get("controller", {}).get("parameter_set", "human"))
     d = default_module_params(joint, list(joints).index(joint), body, parameter_set)
-    if p.estimate is None:
-        si = {
-            "kp_mgh": d.kp,
-            "kd_mgh": d.kd,
-            "ki_mgh": d.ki,
-            "passive_k_mgh": d.passive_k,
-            "passive_d_mgh": d.passive_d,
-        }
-        if p.field in ("servo_delay_ms", "muscle_lowpass_ms"):
-            return (d.servo_delay if p.field == "servo_delay_ms" else d.muscle_lowpass) * 1e3
-        return float(si[p.field])
-    e = getattr(d, str(estimate))
-    if p.field == "gain":
-        return e.gain
-    if p.field == "threshold":
-        return float(to_deg(e.threshold))  # rad(/s) -> deg(/s)
-    return (e.lowpass if p.field == "lowpass_ms" else e.delay) * 1e3
+    key = p.field if estimate is None else f"{estimate}.{p.field}"
+    return edge_values(d, skip_disabled=False)[key]
 
 
 def _apply(

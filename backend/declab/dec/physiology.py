@@ -49,7 +49,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["PHYSIOLOGY", "PhysiologicalRange", "physiological_range"]
+from declab.dec.params import ESTIMATES, ModuleParams
+from declab.units import to_deg
+
+__all__ = ["PHYSIOLOGY", "PhysiologicalRange", "edge_values", "physiological_range"]
 
 
 @dataclass(frozen=True)
@@ -139,3 +142,31 @@ def physiological_range(joint: str, field: str) -> PhysiologicalRange | None:
         ):
             return row
     return None
+
+
+def edge_values(params: ModuleParams, *, skip_disabled: bool = True) -> dict[str, float]:
+    """A module's parameters by their spec names in edge units, the names of
+    :data:`PHYSIOLOGY` (``kp_mgh``, ``servo_delay_ms``, ``tilt.gain``,
+    ``tilt.threshold`` in deg or deg/s, ``vision.delay_ms``, ...).
+
+    ``skip_disabled``: leave out the disabled estimates (whose values act on
+    nothing); vision is always included (it is switched per experiment).
+    """
+    out = {
+        "kp_mgh": params.kp,
+        "kd_mgh": params.kd,
+        "ki_mgh": params.ki,
+        "passive_k_mgh": params.passive_k,
+        "passive_d_mgh": params.passive_d,
+        "servo_delay_ms": params.servo_delay * 1e3,
+        "muscle_lowpass_ms": params.muscle_lowpass * 1e3,
+    }
+    for name in (*ESTIMATES, "vision"):
+        e = getattr(params, name)
+        if skip_disabled and name != "vision" and not e.enabled:
+            continue
+        out[f"{name}.gain"] = e.gain
+        out[f"{name}.threshold"] = float(to_deg(e.threshold))
+        out[f"{name}.lowpass_ms"] = e.lowpass * 1e3
+        out[f"{name}.delay_ms"] = e.delay * 1e3
+    return out

@@ -51,6 +51,7 @@ from declab.fit import (
     _run_task,
     _Task,
     _with_cycles,
+    fd_points,
     parse_parameter,
 )
 from declab.identification.conditions import Condition
@@ -145,8 +146,10 @@ class _JointEvaluator:
         pool: Executor | None,
         progress: Callable[[FitProgress], None] | None,
         budget: int,
+        extra: Callable[[FloatArray], FloatArray],
     ) -> None:
         self.tasks, self.n_conditions, self.pool = tasks, n_conditions, pool
+        self.extra = extra
         self.progress, self.budget = progress, budget
         self.cache: dict[tuple[float, ...], list[_Evaluation]] = {}
         self.count = 0
@@ -181,6 +184,11 @@ class _JointEvaluator:
         if spent:
             raise _BudgetSpentError
         return [self.cache[k] for k in keys]
+
+    def stacked(self, x: FloatArray, evs: list[_Evaluation]) -> FloatArray:
+        """All residuals at ``x``: every condition's (:meth:`residuals` of its
+        simulations ``evs``), then the priors and the constraint."""
+        return np.concatenate([self.residuals(evs), self.extra(x)])
 
     def residuals(self, evs: list[_Evaluation]) -> FloatArray:
         parts = []
@@ -298,7 +306,7 @@ def identify(
     pool: ProcessPoolExecutor | None = None
     if workers > 1:
         pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
-    ev = _JointEvaluator(tasks, len(conditions), pool, progress, max_evaluations)
+    ev = _JointEvaluator(tasks, len(conditions), pool, progress, max_evaluations, extra_residuals)
     n = len(params)
     try:
         x_first = mu.copy()
@@ -318,10 +326,11 @@ def identify(
         best_x, best_cost = mu.copy(), math.inf
         for x0 in points:
             ev.limit = min(max_evaluations - reserve, ev.count + share)
-            x_end, message = _least_squares(ev, extra_residuals, x0, fd_step)
+            x_end, message = _least_squares(ev, x0, fd_step)
             ev.limit = max_evaluations  # the end point is simulated, whatever the share
             evs = ev.many([x_end])[0]
-            cost = _cost(ev, extra_residuals, x_end)
+            r_end = ev.stacked(x_end, evs)
+            cost = 0.5 * float(r_end @ r_end)
             results.append(
                 StartResult(
                     start=_values(params, x0),
@@ -335,7 +344,7 @@ def identify(
             if cost < best_cost:
                 best_x, best_cost = x_end, cost
         ev.limit = max_evaluations
-        ident = _identifiability(ev, extra_residuals, params, best_x, fd_step, best_cost)
+        ident = _identifiability(ev, params, best_x, fd_step)
     finally:
         if pool is not None:
             pool.shutdown(cancel_futures=True)
@@ -381,12 +390,6 @@ def _scores(
     }
 
 
-def _cost(ev: _JointEvaluator, extra: Callable[[FloatArray], FloatArray], x: FloatArray) -> float:
-    """Half the squared residuals at a point already simulated."""
-    r = np.concatenate([ev.residuals(ev.cache[_key(x)]), extra(x)])
-    return 0.5 * float(r @ r)
-
-
 def _lhs_starts(n: int, count: int, seed: int) -> list[FloatArray]:
     """``count`` Latin-hypercube points in the inner 80 % of the unit box."""
     if count <= 0:
@@ -423,30 +426,24 @@ def _stiffness_terms(
     return net
 
 
-def _least_squares(
-    ev: _JointEvaluator,
-    extra: Callable[[FloatArray], FloatArray],
-    x0: FloatArray,
-    fd_step: float,
-) -> tuple[FloatArray, str]:
+def _least_squares(ev: _JointEvaluator, x0: FloatArray, fd_step: float) -> tuple[FloatArray, str]:
     """One trust-region-reflective run from ``x0`` until converged or its share
     of the budget is spent; returns the best point it saw and its message."""
     n = x0.size
     seen: list[tuple[float, FloatArray]] = []
 
     def fun(x: FloatArray) -> FloatArray:
-        r = np.concatenate([ev.residuals(ev.many([x])[0]), extra(x)])
+        r = ev.stacked(x, ev.many([x])[0])
         seen.append((0.5 * float(r @ r), np.array(x)))
         return r
 
     def jac(x: FloatArray, *_: Any) -> FloatArray:
         f0 = fun(x)
-        steps = np.where(x + fd_step <= 1.0, fd_step, -fd_step)
-        points = [x + steps[i] * np.eye(n)[i] for i in range(n)]
-        cols = []
-        for i, evs in enumerate(ev.many(points)):
-            fi = np.concatenate([ev.residuals(evs), extra(points[i])])
-            cols.append((fi - f0) / steps[i])
+        steps, points = fd_points(x, fd_step)
+        cols = [
+            (ev.stacked(p, e) - f0) / h
+            for p, e, h in zip(points, ev.many(points), steps, strict=True)
+        ]
         return np.column_stack(cols)
 
     message = "converged"
@@ -471,28 +468,20 @@ def _least_squares(
 
 
 def _identifiability(
-    ev: _JointEvaluator,
-    extra: Callable[[FloatArray], FloatArray],
-    params: Sequence[FitParameter],
-    x: FloatArray,
-    fd_step: float,
-    cost: float,
+    ev: _JointEvaluator, params: Sequence[FitParameter], x: FloatArray, fd_step: float
 ) -> Identifiability:
-    """Jacobian at ``x`` (forward differences) and its statistics."""
+    """Jacobian at ``x`` (forward differences, :func:`declab.fit.fd_points`)
+    and its statistics; columns the budget left unsimulated are NaN."""
     n = x.size
-    f0 = np.concatenate([ev.residuals(ev.many([x])[0]), extra(x)])
-    steps = np.where(x + fd_step <= 1.0, fd_step, -fd_step)
-    points = [x + steps[i] * np.eye(n)[i] for i in range(n)]
+    f0 = ev.stacked(x, ev.many([x])[0])
+    steps, points = fd_points(x, fd_step)
     try:
         evs = ev.many(points)
     except _BudgetSpentError:
         evs = [ev.cache.get(_key(p), []) for p in points]
-    cols = []
-    for i, e in enumerate(evs):
-        if not e:
-            cols.append(np.full(f0.size, np.nan))
-            continue
-        fi = np.concatenate([ev.residuals(e), extra(points[i])])
-        cols.append((fi - f0) / steps[i])
+    cols = [
+        (ev.stacked(p, e) - f0) / h if e else np.full(f0.size, np.nan)
+        for p, e, h in zip(points, evs, steps, strict=True)
+    ]
     n_data = f0.size - (n + 1)  # the extra rows: one prior per parameter, the constraint
     return identifiability(params, x, np.column_stack(cols), f0, n_data)
