@@ -62,6 +62,7 @@ from declab.analysis.reference import ReferenceFrf, human_likeness_by_segment, l
 from declab.analysis.sinusoid import sinusoid_response
 from declab.analysis.sway import sway_metrics
 from declab.analysis.transient import transient_metrics
+from declab.body.segments import leg_links, segment_angle
 from declab.errors import ParameterError
 from declab.trial import Trial
 from declab.units import cm, deg, ms, to_deg
@@ -203,18 +204,10 @@ def leg_angle_space(data: pd.DataFrame, links: Sequence[Mapping[str, Any]]) -> F
         links: ``trial.metadata["body"]["links"]``: dicts with ``name``,
             ``joint`` and ``length`` (m), bottom to top.
     """
-    leg = _leg_links(links)
-    if len(leg) == 1:
-        return _angle_column(data, str(leg[0]["name"]))
-    x = np.zeros(len(data))
-    z = np.zeros(len(data))
-    for link in leg:
-        a = _angle_column(data, str(link["name"]))
-        length = float(link["length"])
-        x += length * np.sin(a)
-        z += length * np.cos(a)
-    out: FloatArray = np.arctan2(x, z)
-    return out
+    leg = [links[i] for i in leg_links([str(lk["joint"]) for lk in links])]
+    return segment_angle(
+        [_angle_column(data, str(lk["name"])) for lk in leg], [float(lk["length"]) for lk in leg]
+    )
 
 
 def segment_angles(trial: Trial) -> dict[str, FloatArray]:
@@ -229,16 +222,15 @@ def segment_angles(trial: Trial) -> dict[str, FloatArray]:
     else:
         out = {"leg": leg_angle_space(data, links)}
     trunk = _trunk_link(links)
-    if trunk is not None:
-        column = "trunk_angle_space" if "trunk_angle_space" in data.columns else None
-        out["trunk"] = _angle_column(data, trunk if column is None else "trunk")
+    if trunk is not None:  # recorded since 0.3, else the trunk link itself
+        out["trunk"] = _angle_column(data, "trunk" if "trunk_angle_space" in data else trunk)
     if "com_angle" in trial.data.columns:
         out["com"] = trial.data["com_angle"].to_numpy(dtype=float)
     return out
 
 
 def _segment_descriptions(links: Sequence[Mapping[str, Any]]) -> dict[str, str]:
-    leg = [str(lk["name"]) for lk in _leg_links(links)]
+    leg = [str(links[i]["name"]) for i in leg_links([str(lk["joint"]) for lk in links])]
     out = {"leg": "ankle-to-hip line in space (" + " + ".join(leg) + ")"}
     trunk = _trunk_link(links)
     if trunk is not None:
@@ -258,13 +250,6 @@ def _links(trial: Trial) -> list[Mapping[str, Any]]:
             "trial.metadata.body.links", "missing", f"the body's links ({', '.join(names)})"
         )
     return list(links)
-
-
-def _leg_links(links: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
-    joints = [str(lk["joint"]) for lk in links]
-    if "hip" in joints and joints.index("hip") > 0:
-        return list(links[: joints.index("hip")])
-    return [links[0]]
 
 
 def _trunk_link(links: Sequence[Mapping[str, Any]]) -> str | None:
