@@ -12,10 +12,14 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import httpx
 
-__all__ = ["child_env", "free_port", "launch", "stop", "tail"]
+__all__ = ["child_env", "free_port", "launch", "runs_done", "stop", "tail", "wait_for_jobs"]
+
+#: The states a job ends in (``GET /api/jobs/{id}``).
+ENDED = frozenset({"done", "failed", "cancelled"})
 
 
 def free_port() -> int:
@@ -88,3 +92,44 @@ def stop(proc: subprocess.Popen[bytes] | None) -> None:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait(timeout=10)
+
+
+def wait_for_jobs(
+    client: httpx.Client, job_ids: list[str], timeout_s: float = 120.0
+) -> dict[str, dict[str, Any]]:
+    """Poll until every job has ended (done, failed or cancelled); returns the
+    final job documents, ``{job_id: job}``."""
+    deadline = time.monotonic() + timeout_s
+    final: dict[str, dict[str, Any]] = {}
+    while time.monotonic() < deadline:
+        for job_id in job_ids:
+            if job_id in final:
+                continue
+            job = client.get(f"/api/jobs/{job_id}").json()
+            if job["state"] in ENDED:
+                final[job_id] = job
+        if len(final) == len(job_ids):
+            return final
+        time.sleep(0.2)
+    pending = [j for j in job_ids if j not in final]
+    raise AssertionError(f"{len(pending)} jobs did not end in {timeout_s} s: {pending[:5]}")
+
+
+def runs_done(
+    client: httpx.Client,
+    specs: Sequence[dict[str, Any]],
+    timeout_s: float = 180.0,
+    log: Callable[[], str] | None = None,
+) -> list[str]:
+    """Submit each spec (``POST /api/runs``), wait until every job is done and
+    return the run ids in the specs' order. A refused spec or a job that failed
+    or was cancelled fails at once, with its error and the server's log tail."""
+    created = []
+    for spec in specs:
+        r = client.post("/api/runs", json=spec)
+        assert r.status_code == 202, r.text
+        created.append(r.json())
+    jobs = wait_for_jobs(client, [c["job_id"] for c in created], timeout_s)
+    for job in jobs.values():
+        assert job["state"] == "done", (job, log() if log else "")
+    return [str(c["run_id"]) for c in created]

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import time
 import warnings
 from pathlib import Path
 from typing import Any
@@ -19,6 +18,7 @@ from declab.protocols.weight_shift import WeightShift
 from declab.server import create_app
 from declab.server.settings import Settings
 from declab.spec import ExperimentSpec, PushSpec, load_spec
+from serverproc import wait_for_jobs
 
 warnings.filterwarnings("ignore", module="numba")
 EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
@@ -176,11 +176,7 @@ def test_a_biped_spec_posted_to_the_api_runs(tmp_path: Path) -> None:
         r = client.post("/api/runs", json=_spec().model_dump(mode="json"))
         assert r.status_code == 202, r.text
         job_id, run_id = r.json()["job_id"], r.json()["run_id"]
-        deadline = time.monotonic() + 120.0
-        job = client.get(f"/api/jobs/{job_id}").json()
-        while job["state"] not in {"done", "failed", "cancelled"} and time.monotonic() < deadline:
-            time.sleep(0.2)
-            job = client.get(f"/api/jobs/{job_id}").json()
+        job = wait_for_jobs(client, [job_id])[job_id]
         assert job["state"] == "done", job
         assert client.get(f"/api/runs/{run_id}").json()["outcome"] == "completed"
         traces = client.get(

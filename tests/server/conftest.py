@@ -10,12 +10,10 @@ import importlib.util
 import os
 import subprocess
 import sys
-import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-import httpx
 import pytest
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
@@ -132,23 +130,3 @@ def lab_of(client: TestClient) -> Lab:
     lab = app.state.lab
     assert isinstance(lab, Lab)
     return lab
-
-
-def wait_for_jobs(
-    client: httpx.Client, job_ids: list[str], timeout_s: float = 120.0
-) -> dict[str, dict[str, Any]]:
-    """Poll until every job has ended; returns the final job documents."""
-    deadline = time.monotonic() + timeout_s
-    final: dict[str, dict[str, Any]] = {}
-    while time.monotonic() < deadline:
-        for job_id in job_ids:
-            if job_id in final:
-                continue
-            job = client.get(f"/api/jobs/{job_id}").json()
-            if job["state"] in {"done", "failed", "cancelled"}:
-                final[job_id] = job
-        if len(final) == len(job_ids):
-            return final
-        time.sleep(0.2)
-    pending = [j for j in job_ids if j not in final]
-    raise AssertionError(f"{len(pending)} jobs did not end in {timeout_s} s: {pending[:5]}")

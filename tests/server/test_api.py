@@ -14,8 +14,9 @@ from fastapi.testclient import TestClient
 
 from declab.server import create_app
 from declab.server.settings import Settings, default_presets_dir
+from serverproc import wait_for_jobs
 
-from .conftest import lab_of, short_spec, wait_for_jobs
+from .conftest import lab_of, short_spec
 
 PRESET = """
 description = "a quick sine"

@@ -15,8 +15,9 @@ from declab.server import create_app
 from declab.server.auth import ApiKeys
 from declab.server.settings import Settings
 from declab.store import Database
+from serverproc import wait_for_jobs
 
-from .conftest import lab_of, short_spec, subprocess_env, wait_for_jobs
+from .conftest import lab_of, short_spec, subprocess_env
 
 
 @pytest.fixture(scope="module")

@@ -21,8 +21,7 @@ from declab.server import create_app
 from declab.server.jobs import JobQueue
 from declab.server.settings import Settings
 from declab.store.sqlite import Database
-
-from .conftest import wait_for_jobs
+from serverproc import wait_for_jobs
 
 DURATION_S = 120.0
 AMPLITUDE_DEG = 2.0

@@ -12,8 +12,9 @@ from fastapi.testclient import TestClient
 
 from declab.server import create_app
 from declab.server.settings import Settings
+from serverproc import wait_for_jobs
 
-from .conftest import lab_of, short_spec, subprocess_env, wait_for_jobs
+from .conftest import lab_of, short_spec, subprocess_env
 
 
 def test_declab_prepare_reports_its_stages() -> None:

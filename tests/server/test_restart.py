@@ -11,7 +11,9 @@ from pathlib import Path
 import httpx
 import psutil
 
-from .conftest import ServerProcess, short_spec, wait_for_jobs
+from serverproc import wait_for_jobs
+
+from .conftest import ServerProcess, short_spec
 
 
 def run_files(data_root: Path) -> tuple[list[Path], list[Path]]:

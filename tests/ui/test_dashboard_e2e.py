@@ -24,6 +24,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from serverproc import runs_done
+
 from .axecheck import axe_violations
 
 pytestmark = pytest.mark.timeout(240)
@@ -251,11 +253,7 @@ def test_a_prts_run_shows_its_bode_plot_against_the_human_reference(
         "stimuli": [{"protocol": "support_tilt_prts", "peak_to_peak_deg": 1.0, "cycles": 2}],
     }
     with lab.api() as api:
-        created = api.post("/api/runs", json=spec).json()
-        deadline = time.monotonic() + 120
-        while api.get(f"/api/jobs/{created['job_id']}").json()["state"] != "done":
-            assert time.monotonic() < deadline
-            time.sleep(0.3)
+        runs_done(api, [spec], 120, lab.log)
     page.click("#tab-btn-runs")
     page.fill("#q-tag", "prts-bode")
     page.click("#run-search button[type=submit]")
@@ -313,7 +311,6 @@ def test_everything_was_served_locally(session: dict[str, Any]) -> None:
 
 # ------------------------------------------------------------------ helpers
 def _viewer_state(lab: Any, ok: Any, timeout_s: float = 20.0) -> dict[str, Any]:
-    import time
 
     deadline = time.monotonic() + timeout_s
     state: dict[str, Any] = {}

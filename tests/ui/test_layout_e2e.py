@@ -9,12 +9,13 @@ Screenshots go to ``test-artifacts/ui/layout-<width>-<view>.png``.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
+
+from serverproc import runs_done
 
 pytestmark = pytest.mark.timeout(420)
 
@@ -61,21 +62,9 @@ PLOT_WIDTH = "document.querySelector('#trace-cards .plot canvas').getBoundingCli
 @pytest.fixture(scope="module")
 def runs(lab: Any) -> list[str]:
     """Two completed PRTS runs: eyes closed, eyes open."""
-    ids = []
+    specs = [{**SPEC, "name": f"layout-{v}", "vision": v} for v in ("closed", "open")]
     with lab.api() as api:
-        jobs = []
-        for vision in ("closed", "open"):
-            spec = {**SPEC, "name": f"layout-{vision}", "vision": vision}
-            created = api.post("/api/runs", json=spec)
-            assert created.status_code == 202, created.text
-            jobs.append(created.json())
-        deadline = time.monotonic() + 360
-        for job in jobs:
-            while api.get(f"/api/jobs/{job['job_id']}").json()["state"] != "done":
-                assert time.monotonic() < deadline, "the runs did not finish"
-                time.sleep(0.3)
-            ids.append(str(job["run_id"]))
-    return ids
+        return runs_done(api, specs, 360, lab.log)
 
 
 @pytest.fixture()

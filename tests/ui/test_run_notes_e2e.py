@@ -6,12 +6,13 @@ One short run (0.5 s) on the session's lab server.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
+
+from serverproc import runs_done
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -29,13 +30,7 @@ SPEC = {
 def run_ids(lab: Any) -> list[str]:
     """Two stored runs: the one edited, and one the search must leave out."""
     with lab.api() as api:
-        created = [api.post("/api/runs", json={**SPEC, "seed": s}).json() for s in (3, 4)]
-        deadline = time.monotonic() + 180
-        for c in created:
-            while api.get(f"/api/jobs/{c['job_id']}").json()["state"] != "done":
-                assert time.monotonic() < deadline, lab.log()
-                time.sleep(0.3)
-    return [c["run_id"] for c in created]
+        return runs_done(api, [{**SPEC, "seed": s} for s in (3, 4)], 180, lab.log)
 
 
 @pytest.fixture

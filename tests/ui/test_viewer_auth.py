@@ -23,7 +23,7 @@ from typing import Any
 import httpx
 import pytest
 
-from serverproc import child_env, free_port, launch, stop, tail
+from serverproc import child_env, free_port, launch, runs_done, stop, tail
 
 pytest.importorskip("viser", reason="viser is not installed (pip install viser)")
 pytestmark = pytest.mark.timeout(300)
@@ -84,12 +84,8 @@ def shared(tmp_path_factory: pytest.TempPathFactory) -> Iterator[SharedLab]:
 @pytest.fixture(scope="module")
 def run_id(shared: SharedLab) -> str:
     with httpx.Client(base_url=shared.url, headers=shared.headers("alice"), timeout=30) as api:
-        created = api.post("/api/runs", json=SPEC).json()
-        deadline = time.monotonic() + 180
-        while api.get(f"/api/jobs/{created['job_id']}").json()["state"] != "done":
-            assert time.monotonic() < deadline, shared.log()
-            time.sleep(0.3)
-    return str(created["run_id"])
+        (run,) = runs_done(api, [SPEC], 180, shared.log)
+    return run
 
 
 def viewer_state(
@@ -225,12 +221,7 @@ def test_the_dashboard_sends_its_key_to_the_viewer(
     shared: SharedLab, browser: Any, tmp_path: Path
 ) -> None:
     with httpx.Client(base_url=shared.url, headers=shared.headers("bob"), timeout=30) as api:
-        created = api.post("/api/runs", json={**SPEC, "name": "viewer-auth-bob"}).json()
-        deadline = time.monotonic() + 180
-        while api.get(f"/api/jobs/{created['job_id']}").json()["state"] != "done":
-            assert time.monotonic() < deadline, shared.log()
-            time.sleep(0.3)
-    run = created["run_id"]
+        (run,) = runs_done(api, [{**SPEC, "name": "viewer-auth-bob"}], 180, shared.log)
     ctx = browser.new_context(viewport={"width": 1440, "height": 900})
     key = shared.keys["bob"]
     ctx.add_init_script(f"localStorage.setItem('declab.apiKey', {key!r});")
