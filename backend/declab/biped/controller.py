@@ -78,8 +78,10 @@ from declab.units import GRAVITY
 __all__ = [
     "FRONTAL_MODULES",
     "LEG_RATES",
+    "FOUR_BARS",
     "LOW_RATE_FOUR_BAR",
     "MODULE_OUTPUTS",
+    "RATE_FOUR_BAR",
     "MODULE_SLOTS",
     "SAGITTAL_MODULES",
     "SPACE_DAMPED_FOUR_BAR",
@@ -187,6 +189,35 @@ SPACE_DAMPED_STANCE: dict[str, Any] = {
     "leg_rates": "loaded_after_step",
     "space_damping": "initial",
 }
+#: ``BipedDec(four_bar=...)``: the four-bar module's values, each the
+#: changes to the sagittal ankle's values (:data:`FRONTAL_CHANGES` included)
+#: that a ``frontal`` override (a spec's ``ankle_roll``) then changes again.
+#: ``"space_damped"`` (the default, issue 23): :data:`SPACE_DAMPED_FOUR_BAR`'s;
+#: ``"rate"``: the four-bar before it, with its servo's rate term
+#: (:data:`RATE_FOUR_BAR`).
+FOUR_BARS: dict[str, dict[str, Any]] = {
+    "space_damped": {
+        **FRONTAL_CHANGES["ankle_roll"],
+        **SPACE_DAMPED_FOUR_BAR["ankle_roll"],
+    },
+    "rate": dict(FRONTAL_CHANGES["ankle_roll"]),
+}
+#: The ``BipedDec`` keyword arguments of the biped's four-bar before the stiff
+#: contacts became the default (issue 23): the servo's rate term, no limit
+#: on the hips' torque, the legs' mean rates. With the soft contacts
+#: (:data:`~declab.biped.model.SOFT_CONTACT`) it stood every preset; with the
+#: stiff ones the 2 deg, 1 Hz roll tilt unloads a foot each cycle and the
+#: feet walk 13-20 cm in 12 s (``benchmarks/biped_contacts.md``). The
+#: options above that are ``frontal`` overrides (:data:`LOW_RATE_FOUR_BAR`,
+#: :data:`SPACE_DAMPED_FOUR_BAR` without the gate) are changes to it:
+#: ``BipedDec(body, **{**RATE_FOUR_BAR, "frontal": LOW_RATE_FOUR_BAR,
+#: "hip_limit": True})``.
+RATE_FOUR_BAR: dict[str, Any] = {
+    "four_bar": "rate",
+    "hip_limit": False,
+    "leg_rates": "mean",
+    "space_damping": "any",
+}
 #: ``BipedDec(leg_rates=...)``: the frontal legs' rates, both legs' mean or
 #: the loaded leg's (:func:`~declab.biped.sensors.loaded_leg_rates`).
 LEG_RATES = ("mean", "loaded", "loaded_after_step")
@@ -245,6 +276,10 @@ def _records(chain: Chain, params: list[ModuleParams | None], g: float, dt: floa
 class BipedDec:
     """Sagittal and frontal DEC modules of the biped (see the module docstring).
 
+    The defaults are :data:`SPACE_DAMPED_STANCE` (issue 23: with the stiff
+    contacts of :data:`~declab.biped.model.CONTACT`, the biped's default
+    model); :data:`RATE_FOUR_BAR` is the four-bar before it.
+
     Args:
         body: The biped's segment data.
         sagittal, frontal: Per-module parameter overrides (a
@@ -277,25 +312,29 @@ class BipedDec:
         hip_limit: Keep the hip rolls' summed four-bar torque within what the
             stance can react by moving load between the feet (the feet's load
             times half the stance width, :func:`~declab.biped.feet.
-            hips_limited`); ``False`` (default): no limit. With the stiff
+            hips_limited`; the default); ``False``: no limit. With the stiff
             contacts it halves the feet's walk under a 2 deg, 1 Hz roll tilt
             (162 -> 65 mm in 12 s) but does not keep both feet loaded
-            (``benchmarks/biped_contacts.md``, "Why a foot unloads").
+            (``benchmarks/biped_contacts.md``, "Why a foot unloads"); with
+            the four-bar damped in space it keeps them loaded.
         leg_rates: The frontal chain's leg joints' rates (ankle and hip
-            roll): ``"mean"`` (default), both legs' mean; ``"loaded"``,
+            roll): ``"mean"``, both legs' mean; ``"loaded"``,
             weighted by the feet's loads, the loaded leg's
             (:func:`~declab.biped.sensors.loaded_leg_rates`: the rate in
             space of the leg that carries the body in a swing and the
             uneven stance after steps; issue 23); ``"loaded_after_step"``:
             the mean in the initial, side-by-side stance and the loaded
-            leg's once a reactive step has begun (for
+            leg's once a reactive step has begun (the default,
             :data:`SPACE_DAMPED_STANCE`; ``"loaded"`` throughout makes the
             2 deg, 1 Hz roll tilt fall, measured).
         space_damping: Where the four-bar module's damping in space
-            (``space_kd``) acts: ``"any"`` (default), in every stance, or
-            ``"initial"``, in the trial's initial stance only, off once a
-            reactive step has begun (:func:`~declab.biped.frontal.
+            (``space_kd``) acts: ``"any"``, in every stance, or
+            ``"initial"`` (the default), in the trial's initial stance only,
+            off once a reactive step has begun (:func:`~declab.biped.frontal.
             space_damping_gate`; issue 23, for :data:`SPACE_DAMPED_FOUR_BAR`).
+        four_bar: The four-bar module's values before ``frontal``'s
+            overrides, a key of :data:`FOUR_BARS`: ``"space_damped"``
+            (default) or ``"rate"`` (the four-bar before issue 23).
         dt: Control period, s; g: m/s^2.
         fast: Compile the step with numba (default: when numba is present).
     """
@@ -309,9 +348,10 @@ class BipedDec:
         hip_share: float | None = None,
         trapezoid: bool = False,
         cop_limit: bool = True,
-        hip_limit: bool = False,
-        leg_rates: str = "mean",
-        space_damping: str = "any",
+        hip_limit: bool = True,
+        leg_rates: str = "loaded_after_step",
+        space_damping: str = "initial",
+        four_bar: str = "space_damped",
         dt: float = 0.001,
         g: float = GRAVITY,
         fast: bool | None = None,
@@ -345,11 +385,15 @@ class BipedDec:
             _params(n, default_module_params(n, j, "humanoid", parameter_set), sag, "sagittal")
             for j, n in enumerate(SAGITTAL_MODULES)
         ]
+        if four_bar not in FOUR_BARS:
+            raise ParameterError("controller.four_bar", four_bar, ", ".join(FOUR_BARS))
+        self.four_bar = four_bar
+        changes = {**FRONTAL_CHANGES, "ankle_roll": FOUR_BARS[four_bar]}
         fp: list[ModuleParams] = []
         for name in FRONTAL_MODULES:
             src, j = FRONTAL_SOURCE[name]
             base = default_module_params(src, j, "humanoid", parameter_set)
-            base = base.with_updates(**FRONTAL_CHANGES.get(name, {}))
+            base = base.with_updates(**changes.get(name, {}))
             fp.append(_params(name, base, front, "frontal"))
         self.sagittal_params = dict(zip(SAGITTAL_MODULES, sp, strict=True))
         self.frontal_params = dict(zip(FRONTAL_MODULES, fp, strict=True))

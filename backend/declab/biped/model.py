@@ -99,6 +99,7 @@ __all__ = [
     "DEC_SIGN",
     "PLATFORM_JOINTS",
     "SEGMENTS",
+    "SOFT_CONTACT",
     "STIFF_CONTACT",
     "BipedModel",
     "ContactSettings",
@@ -139,9 +140,9 @@ class ContactSettings:
     """
 
     cone: str = "elliptic"
-    impratio: float = 10.0
+    impratio: float = 1.0
     noslip_iterations: int = 10
-    solref: tuple[float, float] = (0.02, 1.0)
+    solref: tuple[float, float] = (0.002, 1.0)
     solimp: tuple[float, float, float, float, float] = (0.9, 0.95, 0.001, 0.5, 2.0)
 
     def apply(self, model: mujoco.MjModel) -> None:
@@ -161,14 +162,20 @@ class ContactSettings:
         model.geom_solimp[colliding] = self.solimp
 
 
-#: The biped's contact settings (see the module docstring).
+#: The biped's contact settings, the stiff ones (see the module docstring):
+#: elliptic cone, ``impratio`` 1, 10 no-slip iterations, ``solref`` 2 ms.
 CONTACT = ContactSettings()
-#: The stiff contacts of the one-legged-load study (``benchmarks/biped_contacts.md``):
-#: under 1 mm of penetration in the reactive steps, but the feet walk away under a
-#: 2 deg, 1 Hz roll tilt; not the default.
-STIFF_CONTACT = ContactSettings(impratio=1.0, solref=(0.002, 1.0))
+#: The stiff contacts of the one-legged-load study (``benchmarks/biped_contacts.md``),
+#: the biped's default since issue 23 (:data:`CONTACT`).
+STIFF_CONTACT = CONTACT
+#: The soft contacts, the default before :data:`STIFF_CONTACT` (elliptic cone,
+#: ``impratio`` 10, 10 no-slip iterations, MuJoCo's 20 ms ``solref``): they hold
+#: on a two-footed stance (0.2 mm in 60 s of ±4 deg roll) but let a loaded sole
+#: sink 4-10 mm and slide 1-12 mm under one leg's load; the contacts a test
+#: that needs "a contact that creeps under a step" names.
+SOFT_CONTACT = ContactSettings(impratio=10.0, solref=(0.02, 1.0))
 #: MuJoCo's defaults (the biped's contacts before issue 23), for comparison.
-DEFAULT_CONTACT = ContactSettings("pyramidal", 1.0, 0)
+DEFAULT_CONTACT = ContactSettings("pyramidal", 1.0, 0, (0.02, 1.0))
 
 
 @dataclass
