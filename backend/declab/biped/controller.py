@@ -76,13 +76,13 @@ from declab.errors import ParameterError, check_range
 from declab.units import GRAVITY
 
 __all__ = [
+    "FOUR_BARS",
     "FRONTAL_MODULES",
     "LEG_RATES",
-    "FOUR_BARS",
     "LOW_RATE_FOUR_BAR",
     "MODULE_OUTPUTS",
-    "RATE_FOUR_BAR",
     "MODULE_SLOTS",
+    "RATE_FOUR_BAR",
     "SAGITTAL_MODULES",
     "SPACE_DAMPED_FOUR_BAR",
     "SPACE_DAMPED_STANCE",
