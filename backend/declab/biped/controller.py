@@ -184,12 +184,13 @@ class BipedDec:
             sagittal humanoid's FRFs; the frontal modules take its ankle and
             hip values) the biped stands 7 of its 10 presets and 60 s of
             +-4 deg roll and pitch at 0.08 Hz, and falls in the 12 cm stance
-            (2.85 s: the four-bar's stiffness margin at rest, 0.34 m g h, and
+            (4.25 s with the default contacts and four-bar, 2.85 s before
+            them: the four-bar's stiffness margin at rest, 0.34 m g h, and
             the parallel-legs split's 0.80 of its torque at that width; see
             ``trapezoid``) and after the two step pushes' first step (the
-            stepping's hand-over), measured (``benchmarks/biped_human_set.py``,
-            ``docs/biped_stepping.md``). So the biped defaults to the paper's
-            values.
+            stepping's hand-over; forward 2.25 s, lateral 3.78 s), measured
+            (``benchmarks/biped_human_set.py``, ``docs/biped_stepping.md``).
+            So the biped defaults to the paper's values.
         hip_share: Share of the four-bar module's torque produced at the hip
             rolls, 0-1; ``None`` (default): from the body's stance width and
             soles (:func:`~declab.biped.frontal.hip_share_for`).
