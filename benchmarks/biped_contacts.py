@@ -7,9 +7,7 @@ the variants' names to run, the MuJoCo default always as the baseline).
 For each variant of :class:`~declab.biped.model.ContactSettings` (MuJoCo's
 friction cone, ``impratio``, no-slip iterations, the contacts' ``solref``)
 and each plane, one trial of a ±4 deg, 0.08 Hz sinusoidal platform tilt (roll: the frontal preset's
-stimulus, pitch: Fig. 3's), the biped's default controller (since issue 23
-:data:`~declab.biped.controller.SPACE_DAMPED_STANCE`; the figures before it in
-``biped_contacts.md`` were the four-bar with its rate term, ``RATE_FOUR_BAR``):
+stimulus, pitch: Fig. 3's), the biped's default controller:
 
 * ``slip``: the largest horizontal displacement of either sole's centre
   relative to the platform over the trial (:func:`~declab.biped.model.
@@ -32,8 +30,8 @@ import warnings
 
 from declab.biped.body import biped
 from declab.biped.model import (
+    CONTACT,
     DEFAULT_CONTACT,
-    SOFT_CONTACT,
     STIFF_CONTACT,
     ContactSettings,
     build_biped_model,
@@ -46,21 +44,19 @@ from declab.units import deg
 
 warnings.filterwarnings("ignore", module="numba")
 
-#: MuJoCo's 20 ms contact time constant (the soft contacts').
-SOFT = (0.02, 1.0)
 VARIANTS = {
     "pyramidal (MuJoCo default)": DEFAULT_CONTACT,
-    "elliptic": ContactSettings("elliptic", 1.0, 0, SOFT),
-    "elliptic, impratio 10": ContactSettings("elliptic", 10.0, 0, SOFT),
-    "elliptic, impratio 30": ContactSettings("elliptic", 30.0, 0, SOFT),
-    "elliptic, impratio 100": ContactSettings("elliptic", 100.0, 0, SOFT),
-    "pyramidal, noslip 10": ContactSettings("pyramidal", 1.0, 10, SOFT),
-    "elliptic, noslip 10": ContactSettings("elliptic", 1.0, 10, SOFT),
-    "elliptic, impratio 10, noslip 10 (SOFT_CONTACT)": SOFT_CONTACT,
-    "... solref 0.005 s": ContactSettings(impratio=10.0, solref=(0.005, 1.0)),
-    "... solref 0.002 s": ContactSettings(impratio=10.0, solref=(0.002, 1.0)),
+    "elliptic": ContactSettings("elliptic", 1.0, 0),
+    "elliptic, impratio 10": ContactSettings("elliptic", 10.0, 0),
+    "elliptic, impratio 30": ContactSettings("elliptic", 30.0, 0),
+    "elliptic, impratio 100": ContactSettings("elliptic", 100.0, 0),
+    "pyramidal, noslip 10": ContactSettings("pyramidal", 1.0, 10),
+    "elliptic, noslip 10": ContactSettings("elliptic", 1.0, 10),
+    "elliptic, impratio 10, noslip 10 (chosen)": CONTACT,
+    "... solref 0.005 s": ContactSettings(solref=(0.005, 1.0)),
+    "... solref 0.002 s": ContactSettings(solref=(0.002, 1.0)),
     "... solref 0.002 s, impratio 3": ContactSettings(impratio=3.0, solref=(0.002, 1.0)),
-    "... solref 0.002 s, impratio 1 (STIFF_CONTACT, the default)": STIFF_CONTACT,
+    "... solref 0.002 s, impratio 1 (STIFF_CONTACT)": STIFF_CONTACT,
 }
 PLANES = {"roll": "frontal", "pitch": "sagittal"}
 
@@ -80,7 +76,7 @@ def trial(contact: ContactSettings, plane: str, seconds: float) -> tuple[float, 
 def main(seconds: float = 60.0, repeats: int = 3, only: str = "") -> None:
     """Run the variants (``only``: those whose names contain one of its
     comma-separated parts; the first variant, the baseline, always)."""
-    trial(STIFF_CONTACT, "frontal", 0.5)  # compile (or load) the loop once
+    trial(CONTACT, "frontal", 0.5)  # compile (or load) the loop once
     walls: dict[tuple[str, str], list[float]] = {}
     rest: dict[tuple[str, str], tuple[float, float, str]] = {}
     parts = [p for p in only.split(",") if p]

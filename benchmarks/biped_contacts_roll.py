@@ -45,18 +45,11 @@ import pandas as pd
 from declab.biped.body import biped
 from declab.biped.controller import (
     LOW_RATE_FOUR_BAR,
-    RATE_FOUR_BAR,
     SPACE_DAMPED_FOUR_BAR,
     SPACE_DAMPED_STANCE,
     BipedDec,
 )
-from declab.biped.model import (
-    SOFT_CONTACT,
-    STIFF_CONTACT,
-    ContactSettings,
-    build_biped_model,
-    sole_slip,
-)
+from declab.biped.model import CONTACT, STIFF_CONTACT, ContactSettings, build_biped_model, sole_slip
 from declab.biped.protocols import InPlane
 from declab.biped.simulate import simulate_biped
 from declab.biped.stepping import Stepping
@@ -65,49 +58,30 @@ from declab.units import GRAVITY, deg
 
 warnings.filterwarnings("ignore", module="numba")
 
-#: name: (contacts, BipedDec keyword arguments): the four-bar options change the
-#: four-bar before issue 23 (:data:`~declab.biped.controller.RATE_FOUR_BAR`).
+#: name: (contacts, BipedDec keyword arguments).
 VARIANTS: dict[str, tuple[ContactSettings, dict[str, Any]]] = {
-    "SOFT_CONTACT (20 ms)": (SOFT_CONTACT, RATE_FOUR_BAR),
-    "SOFT, four-bar kd 0": (
-        SOFT_CONTACT,
-        {**RATE_FOUR_BAR, "frontal": {"ankle_roll": {"kd": 0.0}}},
-    ),
-    "STIFF_CONTACT": (STIFF_CONTACT, RATE_FOUR_BAR),
-    "STIFF, hip_limit": (STIFF_CONTACT, {**RATE_FOUR_BAR, "hip_limit": True}),
-    "STIFF, four-bar kd 0.2": (
-        STIFF_CONTACT,
-        {**RATE_FOUR_BAR, "frontal": {"ankle_roll": {"kd": 0.2}}},
-    ),
-    "STIFF, four-bar kd 0": (
-        STIFF_CONTACT,
-        {**RATE_FOUR_BAR, "frontal": {"ankle_roll": {"kd": 0.0}}},
-    ),
+    "default (20 ms)": (CONTACT, {}),
+    "default, four-bar kd 0": (CONTACT, {"frontal": {"ankle_roll": {"kd": 0.0}}}),
+    "STIFF_CONTACT": (STIFF_CONTACT, {}),
+    "STIFF, hip_limit": (STIFF_CONTACT, {"hip_limit": True}),
+    "STIFF, four-bar kd 0.2": (STIFF_CONTACT, {"frontal": {"ankle_roll": {"kd": 0.2}}}),
+    "STIFF, four-bar kd 0": (STIFF_CONTACT, {"frontal": {"ankle_roll": {"kd": 0.0}}}),
     "STIFF, tilt low-pass 0.5 s": (
         STIFF_CONTACT,
-        {**RATE_FOUR_BAR, "frontal": {"ankle_roll": {"tilt": {"lowpass": 0.5}}}},
+        {"frontal": {"ankle_roll": {"tilt": {"lowpass": 0.5}}}},
     ),
     "STIFF, kd 0, low-pass 0.5": (
         STIFF_CONTACT,
-        {**RATE_FOUR_BAR, "frontal": {"ankle_roll": {"kd": 0.0, "tilt": {"lowpass": 0.5}}}},
+        {"frontal": {"ankle_roll": {"kd": 0.0, "tilt": {"lowpass": 0.5}}}},
     ),
-    "STIFF, LOW_RATE, no hip_limit": (
-        STIFF_CONTACT,
-        {**RATE_FOUR_BAR, "frontal": LOW_RATE_FOUR_BAR},
-    ),
-    "STIFF, LOW_RATE_FOUR_BAR": (
-        STIFF_CONTACT,
-        {**RATE_FOUR_BAR, "frontal": LOW_RATE_FOUR_BAR, "hip_limit": True},
-    ),
-    "SOFT, LOW_RATE_FOUR_BAR": (
-        SOFT_CONTACT,
-        {**RATE_FOUR_BAR, "frontal": LOW_RATE_FOUR_BAR, "hip_limit": True},
-    ),
+    "STIFF, LOW_RATE, no hip_limit": (STIFF_CONTACT, {"frontal": LOW_RATE_FOUR_BAR}),
+    "STIFF, LOW_RATE_FOUR_BAR": (STIFF_CONTACT, {"frontal": LOW_RATE_FOUR_BAR, "hip_limit": True}),
+    "default, LOW_RATE_FOUR_BAR": (CONTACT, {"frontal": LOW_RATE_FOUR_BAR, "hip_limit": True}),
     "STIFF, SPACE_DAMPED_FOUR_BAR": (
         STIFF_CONTACT,
-        {**RATE_FOUR_BAR, "frontal": SPACE_DAMPED_FOUR_BAR, "hip_limit": True},
+        {"frontal": SPACE_DAMPED_FOUR_BAR, "hip_limit": True},
     ),
-    "STIFF, SPACE_DAMPED_STANCE (the default)": (STIFF_CONTACT, SPACE_DAMPED_STANCE),
+    "STIFF, SPACE_DAMPED_STANCE": (STIFF_CONTACT, SPACE_DAMPED_STANCE),
 }
 
 

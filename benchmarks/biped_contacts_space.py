@@ -38,12 +38,7 @@ from biped_contacts_roll import push_sway, step_outcome, tilt_row
 
 import declab.biped.drive_step as drive_step
 from declab.biped.body import biped
-from declab.biped.controller import (
-    RATE_FOUR_BAR,
-    SPACE_DAMPED_FOUR_BAR,
-    SPACE_DAMPED_STANCE,
-    BipedDec,
-)
+from declab.biped.controller import SPACE_DAMPED_FOUR_BAR, SPACE_DAMPED_STANCE, BipedDec
 from declab.biped.model import STIFF_CONTACT, build_biped_model
 from declab.biped.protocols import InPlane
 from declab.biped.simulate import simulate_biped
@@ -59,7 +54,7 @@ def controller(space_kd: float, lowpass: float, kd: float, delay: float) -> dict
     roll: dict[str, Any] = {"kd": kd, "ki": 0.1, "space_kd": space_kd, "space_delay": delay}
     if lowpass:
         roll["tilt"] = {"lowpass": lowpass}
-    return {**RATE_FOUR_BAR, "hip_limit": True, "frontal": {"ankle_roll": roll}}
+    return {"hip_limit": True, "frontal": {"ankle_roll": roll}}
 
 
 def gated_step_trial(plane: str, force: float, gate: str) -> str:
@@ -79,11 +74,7 @@ def gated_step_trial(plane: str, force: float, gate: str) -> str:
         return original(*args)
 
     bm = build_biped_model(biped(), 0.001, STIFF_CONTACT)
-    kw = (
-        SPACE_DAMPED_STANCE
-        if gate == "stance"
-        else {**RATE_FOUR_BAR, "frontal": SPACE_DAMPED_FOUR_BAR}
-    )
+    kw = SPACE_DAMPED_STANCE if gate == "stance" else {"frontal": SPACE_DAMPED_FOUR_BAR}
     ctl = BipedDec(bm.body, dt=bm.dt, **{"hip_limit": True, **kw}, fast=False)
     full = float(ctl.front.P[0]["space_kd"])
     margin = 0.1 if plane == "frontal" else 0.05

@@ -15,9 +15,8 @@ loaded contact point below the platform).
     PYTHONPATH=backend .venv/bin/python benchmarks/biped_step_pushes.py [--engine fast] [--edge]
         [--contact default|stiff] [--controller JSON]
 
-``--contact``: the model's contact settings (``default`` or ``stiff``:
-:data:`~declab.biped.model.CONTACT`, the stiff ones; ``soft``:
-:data:`~declab.biped.model.SOFT_CONTACT`, the default before issue 23's);
+``--contact``: the model's contact settings (``default``:
+:data:`~declab.biped.model.CONTACT`, ``stiff``: :data:`~declab.biped.model.STIFF_CONTACT`);
 ``--controller``: keyword arguments of :class:`~declab.biped.controller.BipedDec` as JSON
 (e.g. ``'{"hip_limit": true, "frontal": {"ankle_roll": {"kd": 0}}}'``).
 
@@ -39,7 +38,7 @@ import numpy as np
 from declab.biped.body import biped
 from declab.biped.controller import BipedDec
 from declab.biped.foot_slip import loaded_slip, sole_points
-from declab.biped.model import CONTACT, SOFT_CONTACT, build_biped_model
+from declab.biped.model import CONTACT, STIFF_CONTACT, build_biped_model
 from declab.biped.protocols import InPlane
 from declab.biped.simulate import simulate_biped
 from declab.biped.stepping import Stepping
@@ -106,10 +105,10 @@ def main() -> None:
     parser.add_argument("--engine", default="reference", choices=("fast", "reference"))
     parser.add_argument("--duration", type=float, default=4.0)
     parser.add_argument("--edge", action="store_true", help="the standing limit (no step) only")
-    parser.add_argument("--contact", default="default", choices=("default", "stiff", "soft"))
+    parser.add_argument("--contact", default="default", choices=("default", "stiff"))
     parser.add_argument("--controller", default="{}", help="BipedDec keyword arguments, JSON")
     args = parser.parse_args()
-    contact = SOFT_CONTACT if args.contact == "soft" else CONTACT
+    contact = STIFF_CONTACT if args.contact == "stiff" else CONTACT
     kw = json.loads(args.controller)
     if args.edge:
         edge(args.engine, args.duration, contact, kw)

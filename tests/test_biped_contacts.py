@@ -2,16 +2,10 @@
 
 The soles' slip relative to the platform over one full cycle of a ±4 deg,
 0.08 Hz tilt (12.5 s, every 5 ms), in roll and in pitch, with the biped's
-contact settings (:data:`~declab.biped.model.CONTACT`, the stiff ones, and
-the default four-bar, :data:`~declab.biped.controller.SPACE_DAMPED_STANCE`):
-at most 1 mm. The full 60 s is ``benchmarks/biped_contacts.py``'s. The same
-trial with MuJoCo's default contacts creeps (12.7 mm in roll in one cycle):
-the check can fail.
-
-The four-bar options that are ``frontal`` overrides (:data:`LOW_RATE_FOUR_BAR`,
-:data:`SPACE_DAMPED_FOUR_BAR` without the gate) change the four-bar before
-issue 23 (:data:`~declab.biped.controller.RATE_FOUR_BAR`): :data:`LOW_RATE` and
-:data:`SPACE_DAMPED` below.
+contact settings (:data:`~declab.biped.model.CONTACT`): at most 1 mm. The
+full 60 s (0.15 mm roll, 0.07 mm pitch, measured) is
+``benchmarks/biped_contacts.py``'s. The same trial with MuJoCo's default
+contacts creeps (12.7 mm in roll in one cycle): the check can fail.
 """
 
 from __future__ import annotations
@@ -27,7 +21,6 @@ import pytest
 from declab.biped.body import SOLE_RADIUS, biped
 from declab.biped.controller import (
     LOW_RATE_FOUR_BAR,
-    RATE_FOUR_BAR,
     SPACE_DAMPED_FOUR_BAR,
     SPACE_DAMPED_STANCE,
     BipedDec,
@@ -36,7 +29,6 @@ from declab.biped.foot_slip import loaded_slip
 from declab.biped.model import (
     CONTACT,
     DEFAULT_CONTACT,
-    SOFT_CONTACT,
     STIFF_CONTACT,
     ContactSettings,
     build_biped_model,
@@ -52,14 +44,6 @@ from declab.units import deg
 warnings.filterwarnings("ignore", module="numba")
 #: One cycle of the 0.08 Hz tilt, s.
 CYCLE = 12.5
-#: The four-bar without its servo's rate term (``BipedDec`` keywords).
-LOW_RATE: dict[str, Any] = {**RATE_FOUR_BAR, "frontal": LOW_RATE_FOUR_BAR, "hip_limit": True}
-#: The four-bar damped in space in every stance, the legs' mean rates.
-SPACE_DAMPED: dict[str, Any] = {
-    **RATE_FOUR_BAR,
-    "frontal": SPACE_DAMPED_FOUR_BAR,
-    "hip_limit": True,
-}
 
 
 def _slip(contact: ContactSettings, plane: str) -> tuple[float, str]:
@@ -176,27 +160,22 @@ def _step_trial(contact: ContactSettings, plane: str, **controller: Any) -> tupl
 
 
 @pytest.mark.parametrize("plane", ["frontal", "sagittal"])
-def test_the_default_contacts_hold_a_stepping_foot_within_1_mm(plane: str) -> None:
-    """With the biped's default contacts (:data:`CONTACT`: the time constant
-    at 2 ms, :data:`STIFF_CONTACT`) and four-bar (:data:`SPACE_DAMPED_STANCE`)
-    a reactive step's loaded feet slide <= 1 mm at a contact point (measured
-    0.91 mm lateral, 0.50 mm forward) and sink <= 1 mm laterally (0.84 mm;
-    forward 1.02 mm: the 1 mm not met there). Re-derived from the four-bar
-    before issue 23 (:data:`RATE_FOUR_BAR`: 0.35 / 0.75 mm of penetration,
-    0.85 / 1.14 mm of slip), whose forward bound was on the slip."""
-    outcome, s = _step_trial(CONTACT, plane)
+def test_stiff_contacts_hold_a_stepping_foot_within_1_mm(plane: str) -> None:
+    """With the contacts' time constant at 2 ms (:data:`STIFF_CONTACT`) a
+    reactive step's loaded feet sink <= 1 mm (measured 0.35 mm lateral, 0.75 mm
+    forward) and slide <= 1 mm laterally (0.85 mm; forward 1.14 mm: the 1 mm
+    not met there)."""
+    outcome, s = _step_trial(STIFF_CONTACT, plane)
     assert outcome == "stepped"
-    assert s.penetration <= (1e-3 if plane == "frontal" else 1.5e-3)
-    assert s.point <= 1e-3
+    assert s.penetration <= 1e-3
+    assert s.point <= (1e-3 if plane == "frontal" else 1.5e-3)
 
 
-def test_the_soft_contacts_let_a_stepping_foot_sink_and_slide_beyond_1_mm() -> None:
-    """The soft contacts (:data:`SOFT_CONTACT`, MuJoCo's 20 ms, the default
-    before the stiff ones) under the same lateral step and four-bar: 4.9 mm
-    of penetration and 3.8 mm of slip while loaded (measured; 5.2 / 7.5 mm
-    with the four-bar before, :data:`RATE_FOUR_BAR`), so the check above can
-    fail; the gap of issue 23 item 1."""
-    outcome, s = _step_trial(SOFT_CONTACT, "frontal")
+def test_the_default_contacts_let_a_stepping_foot_sink_and_slide_beyond_1_mm() -> None:
+    """The biped's default contacts (:data:`CONTACT`, MuJoCo's 20 ms) under the
+    same lateral step: 5.2 mm of penetration and 7.5 mm of slip while loaded
+    (measured), so the check above can fail; the gap of issue 23 item 1."""
+    outcome, s = _step_trial(CONTACT, "frontal")
     assert outcome == "stepped"
     assert s.penetration > 3e-3
     assert s.point > 3e-3
@@ -216,17 +195,17 @@ def _fast_roll(contact: ContactSettings, **controller: Any) -> tuple[str, float,
 
 
 def test_without_the_four_bar_rate_term_stiff_feet_do_not_walk_under_a_1_hz_roll() -> None:
-    """With the stiff contacts and the four-bar before issue 23
-    (:data:`RATE_FOUR_BAR`) the feet walk 16 cm under 2 deg at 1 Hz in roll
+    """With the stiff contacts the feet walk 16 cm under 2 deg at 1 Hz in roll
     (the lighter foot under 20 N half the time); with the four-bar module
-    without its servo's rate term (:data:`LOW_RATE`, the hips within the
-    stance's load/unload capacity) both feet stay loaded and the soles move
-    2.7 mm, all in the fade-in (measured)."""
-    outcome, walk, unloaded = _fast_roll(STIFF_CONTACT, **LOW_RATE)
+    without its servo's rate term (:data:`~declab.biped.controller.
+    LOW_RATE_FOUR_BAR`, the hips within the stance's load/unload capacity)
+    both feet stay loaded and the soles move 2.7 mm, all in the fade-in
+    (measured)."""
+    outcome, walk, unloaded = _fast_roll(STIFF_CONTACT, frontal=LOW_RATE_FOUR_BAR, hip_limit=True)
     assert outcome == "completed"
     assert walk <= 5e-3, f"the soles walked {walk * 1e3:.1f} mm"
     assert unloaded <= 0.02
-    _, walk_rate, unloaded_rate = _fast_roll(STIFF_CONTACT, **RATE_FOUR_BAR)
+    _, walk_rate, unloaded_rate = _fast_roll(STIFF_CONTACT)
     assert walk_rate > 0.05 and unloaded_rate > 0.3
 
 
@@ -234,14 +213,16 @@ def test_the_low_rate_four_bar_keeps_the_stiff_feet_within_1_mm_in_a_lateral_ste
     """The 200 N lateral step push with the stiff contacts and the option
     above: it steps, and the loaded feet sink and slide <= 1 mm (measured
     0.5 mm and 0.8 mm)."""
-    outcome, s = _step_trial(STIFF_CONTACT, "frontal", **LOW_RATE)
+    outcome, s = _step_trial(STIFF_CONTACT, "frontal", frontal=LOW_RATE_FOUR_BAR, hip_limit=True)
     assert outcome == "stepped"
     assert s.penetration <= 1e-3
     assert s.point <= 1e-3
 
 
-@pytest.mark.parametrize("option", [LOW_RATE, SPACE_DAMPED], ids=["low_rate", "space_damped"])
-def test_the_four_bar_options_are_the_same_on_both_engines(option: dict[str, Any]) -> None:
+@pytest.mark.parametrize(
+    "frontal", [LOW_RATE_FOUR_BAR, SPACE_DAMPED_FOUR_BAR], ids=["low_rate", "space_damped"]
+)
+def test_the_four_bar_options_are_the_same_on_both_engines(frontal: Any) -> None:
     """Each option is the module's parameters only (the damping in space a
     line of the shared DEC step): the compiled and the interpreted controller
     give the same table, bit for bit (stiff contacts, a 1 Hz roll tilt and a
@@ -253,7 +234,7 @@ def test_the_four_bar_options_are_the_same_on_both_engines(option: dict[str, Any
     ]
     tables = []
     for engine in ("fast", "reference"):
-        ctl = BipedDec(bm.body, dt=bm.dt, fast=engine == "fast", **option)
+        ctl = BipedDec(bm.body, dt=bm.dt, frontal=frontal, hip_limit=True, fast=engine == "fast")
         tables.append(simulate_biped(stim, 1.0, body=bm, controller=ctl, engine=engine).data)
     fast, ref = (t.to_numpy() for t in tables)
     assert list(tables[0].columns) == list(tables[1].columns)
@@ -261,48 +242,49 @@ def test_the_four_bar_options_are_the_same_on_both_engines(option: dict[str, Any
     assert np.abs(tables[0].ankle_roll_l_torque).max() > 0.0  # the four-bar acted
 
 
-def test_the_default_four_bar_keeps_the_feet_still_and_loaded_in_a_1_hz_roll() -> None:
-    """The biped's default four-bar, damped in space (:data:`SPACE_DAMPED_STANCE`;
-    without a step :data:`SPACE_DAMPED_FOUR_BAR`'s to the bit, below) under
-    2 deg at 1 Hz in roll with the default, stiff contacts: the soles move
-    <= 1 mm (measured 0.18 mm in 12 s, 0.29 mm in 60 s) and the lighter foot
-    never drops under 20 N (measured 0 %)."""
-    outcome, walk, unloaded = _fast_roll(CONTACT)
+def test_the_space_damped_four_bar_keeps_stiff_feet_still_and_loaded_in_a_1_hz_roll() -> None:
+    """The four-bar damped in space (:data:`~declab.biped.controller.
+    SPACE_DAMPED_FOUR_BAR`) under 2 deg at 1 Hz in roll with the stiff
+    contacts: the soles move <= 1 mm (measured 0.2 mm in 12 s, 0.29 mm in
+    60 s) and the lighter foot never drops under 20 N (measured 0 %)."""
+    outcome, walk, unloaded = _fast_roll(
+        STIFF_CONTACT, frontal=SPACE_DAMPED_FOUR_BAR, hip_limit=True
+    )
     assert outcome == "completed"
     assert walk <= 1e-3, f"the soles walked {walk * 1e3:.2f} mm"
     assert unloaded <= 0.005
 
 
-def _lateral_push_sway(**controller: Any) -> tuple[str, float]:
+def _lateral_push_sway(frontal: Any) -> tuple[str, float]:
     """150 N x 0.2 s to the right at the pelvis, no stepping, stiff contacts,
     5 s: the outcome and the COM's largest distance from the midline after 3 s, m."""
     bm = build_biped_model(biped(), 0.001, STIFF_CONTACT)
-    ctl = BipedDec(bm.body, dt=bm.dt, **controller)
+    ctl = BipedDec(bm.body, dt=bm.dt, frontal=frontal, hip_limit=True)
     push = InPlane(Push(150.0, 0.2, 1.0, "pelvis", 0.08), "frontal")
     tr = simulate_biped([push], 5.0, body=bm, controller=ctl)
     return tr.outcome, float(tr.data.com_y[tr.data.time > 3.0].abs().max())
 
 
 def test_the_damping_in_space_stands_a_lateral_push_that_the_low_rate_four_bar_rocks() -> None:
-    """The 150 N lateral push without a step: the default, space-damped
-    four-bar stands it, the COM back within 3 cm of the midline after 3 s (measured
+    """The 150 N lateral push without a step: the space-damped four-bar
+    stands it, the COM back within 3 cm of the midline after 3 s (measured
     1.4 cm); without a damping (:data:`LOW_RATE_FOUR_BAR`) the body rocks
     from foot to foot and shuffles sideways (measured 42.6 cm), so the check
     can fail."""
-    outcome, late = _lateral_push_sway()
+    outcome, late = _lateral_push_sway(SPACE_DAMPED_FOUR_BAR)
     assert outcome == "completed"
     assert late <= 0.03, f"the COM is {100 * late:.1f} cm out after 3 s"
-    _, late_low = _lateral_push_sway(**LOW_RATE)
+    _, late_low = _lateral_push_sway(LOW_RATE_FOUR_BAR)
     assert late_low > 0.1
 
 
-def test_the_default_four_bar_shifts_the_weight_onto_one_leg_with_stiff_feet() -> None:
+def test_the_space_damped_four_bar_shifts_the_weight_onto_one_leg_with_stiff_feet() -> None:
     """The 7 cm voluntary weight shift (``tests/test_biped_behaviour.py``'s)
-    with the default, stiff contacts and the default, space-damped four-bar:
-    >= 80 % of the load onto the right foot (measured 81.6 %: its passive
-    stiffness acts about the set point) and back."""
-    bm = build_biped_model(biped(), 0.001)
-    ctl = BipedDec(bm.body, dt=bm.dt)
+    with the stiff contacts and the space-damped four-bar: >= 80 % of the
+    load onto the right foot (measured 81.6 %: its passive stiffness acts
+    about the set point) and back."""
+    bm = build_biped_model(biped(), 0.001, STIFF_CONTACT)
+    ctl = BipedDec(bm.body, dt=bm.dt, frontal=SPACE_DAMPED_FOUR_BAR, hip_limit=True)
     shift = WeightShift(0.07, 2.0, start=0.5, hold=1.0, com_height=com_height_above_ankles(bm.body))
     tr = simulate_biped([shift], 7.0, body=bm, controller=ctl)
     assert tr.outcome == "completed"
@@ -330,11 +312,13 @@ def test_the_space_damping_gated_to_the_initial_stance_stands_the_lateral_step()
     """The 200 N lateral step push with the damping in space: as
     :data:`SPACE_DAMPED_FOUR_BAR` alone it falls after the second touch-down
     (measured 4.24 s), with its damping in the initial stance only and the
-    legs' rates from the loaded leg (:data:`SPACE_DAMPED_STANCE`, the
-    default) it ends standing after two steps (7 s, measured)."""
-    outcome, end = _gated_step_push("frontal", 200.0)
+    legs' rates from the loaded leg (:data:`SPACE_DAMPED_STANCE`) it ends
+    standing after two steps (7 s, measured)."""
+    outcome, end = _gated_step_push("frontal", 200.0, **SPACE_DAMPED_STANCE)
     assert outcome == "stepped" and end > 6.99
-    outcome_as_is, _ = _gated_step_push("frontal", 200.0, **SPACE_DAMPED)
+    outcome_as_is, _ = _gated_step_push(
+        "frontal", 200.0, frontal=SPACE_DAMPED_FOUR_BAR, hip_limit=True
+    )
     assert outcome_as_is == "fell"
 
 
@@ -367,7 +351,7 @@ def test_without_a_step_the_gated_option_is_the_space_damped_four_bar_to_the_bit
         InPlane(Push(60.0, 0.1, 0.4, "pelvis", 0.08), "frontal"),
     ]
     tables = []
-    for kw in (SPACE_DAMPED_STANCE, SPACE_DAMPED):
+    for kw in (SPACE_DAMPED_STANCE, {"frontal": SPACE_DAMPED_FOUR_BAR, "hip_limit": True}):
         ctl = BipedDec(bm.body, dt=bm.dt, **kw)
         tables.append(simulate_biped(stim, 1.0, body=bm, controller=ctl).data)
     assert np.array_equal(tables[0].to_numpy(), tables[1].to_numpy(), equal_nan=True)

@@ -106,8 +106,7 @@ def test_hip_limit_keeps_the_hips_within_the_stance_s_load_unload_lever() -> Non
     assert hips_limited(30.0, 700.0, 0.08) == 30.0
     assert hips_limited(30.0, 0.0, np.inf) == 30.0  # no limit, even unloaded
     body = biped()
-    limited = BipedDec(body, hip_limit=True, fast=False)
-    free = BipedDec(body, hip_limit=False, fast=False)
+    limited, free = BipedDec(body, hip_limit=True, fast=False), BipedDec(body, fast=False)
     half = 0.5 * body.stance_width * COP_MARGIN
     assert limited.feet[3] == pytest.approx(half) and free.feet[3] == np.inf
     touch = np.array([150.0, 150.0, 100.0, 100.0, 50.0, 50.0, 50.0, 50.0])  # 700 N

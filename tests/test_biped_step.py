@@ -209,17 +209,11 @@ def _push_trial(
 
 
 def test_a_lateral_push_whose_xcom_stays_inside_the_polygon_is_survived_without_a_step() -> None:
-    """170 N x 0.2 s to the right at the pelvis: the XcoM (Hof 2005, the
+    """150 N x 0.2 s to the right at the pelvis: the XcoM (Hof 2005, the
     controller's own estimate) peaks inside the loaded foot's outer edge
-    (measured 11.5 of 12.6 cm), the left foot unloads, and the body stands
-    without a step (issue 23 item 4). With the default four-bar, damped in
-    space, the standing limit is 175 N (XcoM 12.1 cm); 180 N, whose XcoM
-    passes the edge, falls (3.1 s), measured. The four-bar before the stiff
-    contacts' default (``RATE_FOUR_BAR``, the soft contacts) reached
-    11.9 cm at 150 N and fell at 160 N; the space damping slows the sway,
-    so this push is re-derived from 150 to 170 N to keep the XcoM within
-    10 % of the edge."""
-    trial = _push_trial(170.0, "frontal", 3.0, "fast", None)
+    (measured 11.9 of 12.6 cm), the left foot unloads, and the body stands
+    without a step (issue 23 item 4; 160 N, whose XcoM passes the edge, falls)."""
+    trial = _push_trial(150.0, "frontal", 3.0, "fast", None)
     assert trial.metadata["outcome"] == "completed"
     d = trial.data
     assert d.load_l[d.time > 0.5].min() < 0.05 * (d.load_l + d.load_r).iloc[-1]

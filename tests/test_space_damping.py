@@ -151,7 +151,7 @@ def test_the_space_damping_gate_holds_in_the_initial_stance_and_stops_at_a_step(
     assert ctl.front.P[0]["space_kd"] == 0.0
     space_damping_gate(ctl.feet, 0.0, ctl.front.P)  # a new trial, no step yet
     assert ctl.front.P[0]["space_kd"] == kd
-    plain = BipedDec(body, fast=False, frontal=SPACE_DAMPED_FOUR_BAR, space_damping="any")
+    plain = BipedDec(body, fast=False, frontal=SPACE_DAMPED_FOUR_BAR)
     space_damping_gate(plain.feet, 1.0, plain.front.P)
     assert plain.front.P[0]["space_kd"] == kd
     with pytest.raises(ParameterError, match=r"controller\.space_damping"):

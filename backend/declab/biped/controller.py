@@ -41,8 +41,8 @@ control it:
   the default stance (the feet under the hips), rising with the width.
   Before the feet held (issue 23: pyramidal soft contacts that crept), the
   ankles' share rocked the narrow feet on their edges and the biped ran with
-  ``hip_share = 1``; with the contacts that hold (:data:`~declab.biped.model.
-  CONTACT`) the presets stand with the derived share. The mean hip roll joint has no
+  ``hip_share = 1``; with the contacts of :data:`~declab.biped.model.CONTACT`
+  the presets stand with the derived share. The mean hip roll joint has no
   module of its own: the four-bar module drives it.
 * the **upper-body module** at the lumbosacral joint: the upper body's roll in
   space (``link_space``), as the sagittal hip module controls the trunk.
@@ -170,9 +170,12 @@ def _records(chain: Chain, params: list[ModuleParams | None], g: float, dt: floa
 class BipedDec:
     """Sagittal and frontal DEC modules of the biped (see the module docstring).
 
-    The defaults are :data:`SPACE_DAMPED_STANCE` (issue 23: with the stiff
-    contacts of :data:`~declab.biped.model.CONTACT`, the biped's default
-    model); :data:`RATE_FOUR_BAR` is the four-bar before it.
+    The defaults are the four-bar with its servo's rate term
+    (:data:`RATE_FOUR_BAR`, the soft contacts' four-bar); ``BipedDec(body,
+    four_bar="space_damped", hip_limit=True, leg_rates="loaded_after_step",
+    space_damping="initial")`` is :data:`SPACE_DAMPED_STANCE` to the bit, the
+    stiff contacts' (not the default: ``benchmarks/biped_contacts.md``, "The
+    switch tried").
 
     Args:
         body: The biped's segment data.
@@ -184,11 +187,10 @@ class BipedDec:
             sagittal humanoid's FRFs; the frontal modules take its ankle and
             hip values) the biped stands 7 of its 10 presets and 60 s of
             +-4 deg roll and pitch at 0.08 Hz, and falls in the 12 cm stance
-            (4.25 s with the default contacts and four-bar, 2.85 s before
-            them: the four-bar's stiffness margin at rest, 0.34 m g h, and
+            (2.85 s: the four-bar's stiffness margin at rest, 0.34 m g h, and
             the parallel-legs split's 0.80 of its torque at that width; see
             ``trapezoid``) and after the two step pushes' first step (the
-            stepping's hand-over; forward 2.25 s, lateral 3.78 s), measured
+            stepping's hand-over), measured
             (``benchmarks/biped_human_set.py``, ``docs/biped_stepping.md``).
             So the biped defaults to the paper's values.
         hip_share: Share of the four-bar module's torque produced at the hip
@@ -207,29 +209,30 @@ class BipedDec:
         hip_limit: Keep the hip rolls' summed four-bar torque within what the
             stance can react by moving load between the feet (the feet's load
             times half the stance width, :func:`~declab.biped.feet.
-            hips_limited`; the default); ``False``: no limit. With the stiff
+            hips_limited`); ``False`` (default): no limit. With the stiff
             contacts it halves the feet's walk under a 2 deg, 1 Hz roll tilt
             (162 -> 65 mm in 12 s) but does not keep both feet loaded
             (``benchmarks/biped_contacts.md``, "Why a foot unloads"); with
             the four-bar damped in space it keeps them loaded.
         leg_rates: The frontal chain's leg joints' rates (ankle and hip
-            roll): ``"mean"``, both legs' mean; ``"loaded"``,
+            roll): ``"mean"`` (default), both legs' mean; ``"loaded"``,
             weighted by the feet's loads, the loaded leg's
             (:func:`~declab.biped.sensors.loaded_leg_rates`: the rate in
             space of the leg that carries the body in a swing and the
             uneven stance after steps; issue 23); ``"loaded_after_step"``:
             the mean in the initial, side-by-side stance and the loaded
-            leg's once a reactive step has begun (the default,
+            leg's once a reactive step has begun (for
             :data:`SPACE_DAMPED_STANCE`; ``"loaded"`` throughout makes the
             2 deg, 1 Hz roll tilt fall, measured).
         space_damping: Where the four-bar module's damping in space
-            (``space_kd``) acts: ``"any"``, in every stance, or
-            ``"initial"`` (the default), in the trial's initial stance only,
+            (``space_kd``) acts: ``"any"`` (default), in every stance, or
+            ``"initial"``, in the trial's initial stance only,
             off once a reactive step has begun (:func:`~declab.biped.frontal.
             space_damping_gate`; issue 23, for :data:`SPACE_DAMPED_FOUR_BAR`).
         four_bar: The four-bar module's values before ``frontal``'s
-            overrides, a key of :data:`FOUR_BARS`: ``"space_damped"``
-            (default) or ``"rate"`` (the four-bar before issue 23).
+            overrides, a key of :data:`FOUR_BARS`: ``"rate"`` (default, the
+            servo's rate term) or ``"space_damped"``
+            (:data:`SPACE_DAMPED_FOUR_BAR`'s changes).
         dt: Control period, s; g: m/s^2.
         fast: Compile the step with numba (default: when numba is present).
     """
@@ -243,10 +246,10 @@ class BipedDec:
         hip_share: float | None = None,
         trapezoid: bool = False,
         cop_limit: bool = True,
-        hip_limit: bool = True,
-        leg_rates: str = "loaded_after_step",
-        space_damping: str = "initial",
-        four_bar: str = "space_damped",
+        hip_limit: bool = False,
+        leg_rates: str = "mean",
+        space_damping: str = "any",
+        four_bar: str = "rate",
         dt: float = 0.001,
         g: float = GRAVITY,
         fast: bool | None = None,

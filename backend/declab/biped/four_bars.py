@@ -3,10 +3,12 @@ changes to the sagittal humanoid's values and the ``BipedDec`` keyword
 arguments each option comes with (:class:`~declab.biped.controller.BipedDec`
 reads them; re-exported there).
 
-The default, :data:`SPACE_DAMPED_STANCE`, goes with the default, stiff
-contacts (:data:`~declab.biped.model.CONTACT`); :data:`RATE_FOUR_BAR`, the
-four-bar before it, with the soft ones (:data:`~declab.biped.model.
-SOFT_CONTACT`). Figures: ``benchmarks/biped_contacts.md``.
+The default, :data:`RATE_FOUR_BAR` (the servo's rate term), goes with the
+default, soft contacts (:data:`~declab.biped.model.CONTACT`);
+:data:`SPACE_DAMPED_STANCE` with the stiff ones (:data:`~declab.biped.model.
+STIFF_CONTACT`), which is not the default (``benchmarks/biped_contacts.md``,
+"The switch tried": lesson 8's lever, the four-bar's tilt gain, stops
+working). Figures: ``benchmarks/biped_contacts.md``.
 """
 
 from __future__ import annotations
@@ -51,11 +53,10 @@ FRONTAL_CHANGES: dict[str, dict[str, float]] = {"ankle_roll": {"passive_d": 0.45
 #: (all in the fade-in; 162 mm without the option) and the lighter foot keeps
 #: >= 20 N 100 % of the time; the 180-200 N lateral and 175-200 N forward
 #: step pushes end standing with <= 1.4 mm of loaded contact-point slip. Not
-#: the default: without that damping a 150 N lateral push that the four-bar
-#: with its rate term (:data:`RATE_FOUR_BAR`) stands (COM 6.3 cm out, back
-#: within 0.6 cm) rocks the body from foot to foot until it has shuffled
-#: 43 cm sideways in 5 s (with stepping: a step at 4.2 s). A change to
-#: :data:`RATE_FOUR_BAR` (``four_bar="rate"``), not to the default.
+#: the default: without that damping a 150 N lateral push that the default
+#: stands (COM 6.3 cm out, back within 0.6 cm) rocks the body from foot to
+#: foot until it has shuffled 43 cm sideways in 5 s (with stepping: a step at
+#: 4.2 s).
 LOW_RATE_FOUR_BAR: dict[str, dict[str, Any]] = {
     "ankle_roll": {"kd": 0.0, "ki": 0.1, "tilt": {"lowpass": 0.5}}
 }
@@ -76,11 +77,10 @@ LOW_RATE_FOUR_BAR: dict[str, dict[str, Any]] = {
 #: to 175-180 N (the XcoM at the polygon's edge). The passive stiffness acts
 #: about the set point (``passive_set_point``: the 7 cm weight shift loads
 #: the foot 81.6 %, 78.1 % without); with no voluntary movement it changes
-#: nothing. Alone (on :data:`RATE_FOUR_BAR`, in every stance) the 180 N
-#: lateral step push falls after its second step (3.8 s), the 200 N lateral
-#: one at 4.2 s and the 200 N forward one at 4.9 s, which the four-bar with
-#: its rate term and the low-rate option stand (see the benchmark's notes);
-#: :data:`SPACE_DAMPED_STANCE`, the default, stands them.
+#: nothing. Not the default: the 180 N lateral step push falls after its
+#: second step (3.8 s), the 200 N lateral one at 4.2 s and the 200 N forward
+#: one at 4.9 s, which the default four-bar and the low-rate option stand
+#: (see the benchmark's notes); :data:`SPACE_DAMPED_STANCE` stands them.
 SPACE_DAMPED_FOUR_BAR: dict[str, dict[str, Any]] = {
     "ankle_roll": {
         **LOW_RATE_FOUR_BAR["ankle_roll"],
@@ -90,10 +90,9 @@ SPACE_DAMPED_FOUR_BAR: dict[str, dict[str, Any]] = {
     }
 }
 #: The ``BipedDec`` keyword arguments of :data:`SPACE_DAMPED_FOUR_BAR` with
-#: ``hip_limit`` and the initial stance told from the new one, the biped's
-#: default since issue 23 (``BipedDec``'s own defaults; passing them changes
-#: nothing): in the
-#: trial's initial, side-by-side stance the four-bar as
+#: ``hip_limit`` and the initial stance told from the new one (the same,
+#: bit for bit, as ``four_bar="space_damped"`` with these three keywords): in
+#: the trial's initial, side-by-side stance the four-bar as
 #: :data:`SPACE_DAMPED_FOUR_BAR`; once a reactive step has begun, the damping
 #: in space off (``space_damping="initial"``: the vestibular stabilisation
 #: of quiet stance is interrupted to step, :func:`~declab.biped.frontal.
@@ -114,26 +113,27 @@ SPACE_DAMPED_STANCE: dict[str, Any] = {
 #: ``BipedDec(four_bar=...)``: the four-bar module's values, each the
 #: changes to the sagittal ankle's values (:data:`FRONTAL_CHANGES` included)
 #: that a ``frontal`` override (a spec's ``ankle_roll``) then changes again.
-#: ``"space_damped"`` (the default, issue 23): :data:`SPACE_DAMPED_FOUR_BAR`'s;
-#: ``"rate"``: the four-bar before it, with its servo's rate term
-#: (:data:`RATE_FOUR_BAR`).
+#: ``"rate"`` (the default): the four-bar with its servo's rate term
+#: (:data:`RATE_FOUR_BAR`); ``"space_damped"``: :data:`SPACE_DAMPED_FOUR_BAR`'s.
+#: With the keyword defaults, the one place a switch of the biped's default
+#: four-bar (issue 23) would change.
 FOUR_BARS: dict[str, dict[str, Any]] = {
+    "rate": dict(FRONTAL_CHANGES["ankle_roll"]),
     "space_damped": {
         **FRONTAL_CHANGES["ankle_roll"],
         **SPACE_DAMPED_FOUR_BAR["ankle_roll"],
     },
-    "rate": dict(FRONTAL_CHANGES["ankle_roll"]),
 }
-#: The ``BipedDec`` keyword arguments of the biped's four-bar before the stiff
-#: contacts became the default (issue 23): the servo's rate term, no limit
-#: on the hips' torque, the legs' mean rates. With the soft contacts
-#: (:data:`~declab.biped.model.SOFT_CONTACT`) it stood every preset; with the
+#: The ``BipedDec`` keyword arguments of the biped's default four-bar, named:
+#: the servo's rate term, no limit on the hips' torque, the legs' mean rates,
+#: the damping in space (none here) in any stance. With the soft contacts
+#: (:data:`~declab.biped.model.CONTACT`) it stands every preset; with the
 #: stiff ones the 2 deg, 1 Hz roll tilt unloads a foot each cycle and the
-#: feet walk 13-20 cm in 12 s (``benchmarks/biped_contacts.md``). The
-#: options above that are ``frontal`` overrides (:data:`LOW_RATE_FOUR_BAR`,
-#: :data:`SPACE_DAMPED_FOUR_BAR` without the gate) are changes to it:
-#: ``BipedDec(body, **{**RATE_FOUR_BAR, "frontal": LOW_RATE_FOUR_BAR,
-#: "hip_limit": True})``.
+#: feet walk 13-20 cm in 12 s (``benchmarks/biped_contacts.md``). The options
+#: above that are ``frontal`` overrides (:data:`LOW_RATE_FOUR_BAR`,
+#: :data:`SPACE_DAMPED_FOUR_BAR`) change it; a test or benchmark that needs
+#: "the four-bar that rocks" whatever the default becomes passes
+#: ``**RATE_FOUR_BAR``.
 RATE_FOUR_BAR: dict[str, Any] = {
     "four_bar": "rate",
     "hip_limit": False,

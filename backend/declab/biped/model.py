@@ -20,40 +20,43 @@ foot's load and COP are real: each sole sphere sits in a touch-sensor site
 (its normal contact force).
 
 Contacts that hold (:data:`CONTACT`, issue 23): MuJoCo's contacts are soft,
-and with its defaults (:data:`DEFAULT_CONTACT`: pyramidal friction cone,
-``impratio`` 1, no no-slip pass) the loaded soles creep on a tilting
-platform: over 60 s of a ±4 deg, 0.08 Hz roll tilt the soles slid up to
-50-62 mm relative to the platform and the stance widened from 176 to
-267-294 mm; under the same pitch tilt, 10 mm (measured,
-``benchmarks/biped_contacts.py``). Real feet at 4 deg with friction 1 do not
-move. The elliptic cone, ``impratio`` 10 (friction constraints ten times
-harder than the normal ones) and 10 no-slip iterations (MuJoCo's post-solve
-that removes the residual slip of the soft friction constraints) hold them
-to 0.16-0.20 mm (roll) and 0.07-0.08 mm (pitch) over 60 s
-(:data:`SOFT_CONTACT`, the first choice); cheaper variants fail or keep
-little margin: the pyramidal cone with no-slip and the elliptic cone with
-``impratio`` 100 (no no-slip) fall under the pitch tilt; the elliptic cone
-alone creeps 21 mm, with ``impratio`` 10 1.6 mm, with ``impratio`` 30
-0.57 mm (figures: ``benchmarks/biped_contacts.md``).
+and with its defaults (pyramidal friction cone, ``impratio`` 1, no no-slip
+pass) the loaded soles creep on a tilting platform: over 60 s of a ±4 deg,
+0.08 Hz roll tilt the soles slid up to 50-62 mm relative to the platform and
+the stance widened from 176 to 267-294 mm; under the same pitch tilt, 10 mm
+(measured, ``benchmarks/biped_contacts.py``). Real feet at 4 deg with
+friction 1 do not move. The biped uses the elliptic cone, ``impratio`` 10
+(friction constraints ten times harder than the normal ones) and 10 no-slip
+iterations (MuJoCo's post-solve that removes the residual slip of the soft
+friction constraints): 0.16-0.20 mm (roll) and 0.07-0.08 mm (pitch) over
+60 s, for a 60 s trial 1.0-1.4x as long as with the defaults on a loaded
+machine (figures and the other variants in ``benchmarks/biped_contacts.md``).
+Cheaper variants fail or keep little margin: the pyramidal cone with no-slip
+and the elliptic cone with ``impratio`` 100 (no no-slip) fall under the pitch
+tilt (the stiff friction rows destabilise the loop); the elliptic cone alone
+creeps 21 mm, with ``impratio`` 10 1.6 mm, with ``impratio`` 30 0.57 mm (half
+the 1 mm a test allows).
 
-Under one leg's load (a reactive step, a push that lifts a foot) the soft
+Under one leg's load (a reactive step, a push that lifts a foot) these
 contacts, with MuJoCo's 20 ms contact time constant (``solref``), let a
-loaded sole sink 4-10 mm and slide 1-12 mm. The biped's default is
-therefore :data:`STIFF_CONTACT` (``solref`` 2 ms, twice the time step, the
-stiffest MuJoCo takes; ``impratio`` 1; elliptic cone and 10 no-slip
-iterations kept): under 1 mm of penetration in the step pushes and
-0.2-1.6 mm of contact-point slip while loaded. Those stiff feet need the
-controller's default four-bar, damped in space (:data:`~declab.biped.
-controller.SPACE_DAMPED_STANCE`): with the four-bar before it (its servo's
-rate term, :data:`~declab.biped.controller.RATE_FOUR_BAR`) a 2 deg, 1 Hz
-roll tilt unloads each foot every cycle and the stiff feet walk 13-20 cm in
-12 s (the soft contacts: 8 mm); with it they move 0.3 mm in 60 s and
-neither foot drops under 20 N. The COM sways 2.2 cm at 1 Hz with the rate
-term (its tilt correction comes late and rocks the legs with the platform),
-which asks 11-13 cm of COP of a stance that holds 12 before a foot lifts
-(``benchmarks/biped_contacts_roll.py``, "Why a foot unloads"). The soft
-contacts and the four-bar before stay available for the tests and
-benchmarks that need a contact that creeps or a four-bar that rocks.
+loaded sole sink 4-10 mm and slide 1-12 mm. :data:`STIFF_CONTACT` (``solref``
+2 ms, twice the time step, the stiffest MuJoCo takes; ``impratio`` 1) holds
+those within 0.1-1.0 mm of penetration and 0.2-2.9 mm of slip, and lifts the
+lateral push that standing survives from 150 to 170 N, but under a 2 deg,
+1 Hz roll tilt, which unloads each foot every cycle, the feet then walk
+13-20 cm over 12 s (the default: 8 mm): it is not the default
+(``benchmarks/biped_contacts.md``, "Under one leg's load"). The foot
+unloads because the COM sways 2.2 cm at 1 Hz, which asks 11-13 cm of COP
+of a stance that holds 12 before a foot lifts (the hips' torque stays under
+half the stance's load/unload capacity); with the four-bar servo's ``kd``
+at 0 the feet stay loaded and the stiff contacts walk 9 mm, but the lateral
+step then falls; ``BipedDec(hip_limit=True)`` halves the walk (65 mm)
+(``benchmarks/biped_contacts_roll.py``, "Why a foot unloads"). The four-bar
+without its servo's rate term (:data:`~declab.biped.controller.
+LOW_RATE_FOUR_BAR` with ``hip_limit``) keeps the stiff feet loaded (2.7 mm
+in 60 s) and the step pushes within 1 mm of loaded slip laterally, but
+under-damps a large sway (the standing push limit 174 -> 156 N): an option
+("The four-bar without its rate term").
 
 The platform is driven like the sagittal model's support
 (:class:`declab.body.model.SupportDrive`): its four
@@ -96,7 +99,6 @@ __all__ = [
     "DEC_SIGN",
     "PLATFORM_JOINTS",
     "SEGMENTS",
-    "SOFT_CONTACT",
     "STIFF_CONTACT",
     "BipedModel",
     "ContactSettings",
@@ -137,9 +139,9 @@ class ContactSettings:
     """
 
     cone: str = "elliptic"
-    impratio: float = 1.0
+    impratio: float = 10.0
     noslip_iterations: int = 10
-    solref: tuple[float, float] = (0.002, 1.0)
+    solref: tuple[float, float] = (0.02, 1.0)
     solimp: tuple[float, float, float, float, float] = (0.9, 0.95, 0.001, 0.5, 2.0)
 
     def apply(self, model: mujoco.MjModel) -> None:
@@ -159,20 +161,14 @@ class ContactSettings:
         model.geom_solimp[colliding] = self.solimp
 
 
-#: The biped's contact settings, the stiff ones (see the module docstring):
-#: elliptic cone, ``impratio`` 1, 10 no-slip iterations, ``solref`` 2 ms.
+#: The biped's contact settings (see the module docstring).
 CONTACT = ContactSettings()
-#: The stiff contacts of the one-legged-load study (``benchmarks/biped_contacts.md``),
-#: the biped's default since issue 23 (:data:`CONTACT`).
-STIFF_CONTACT = CONTACT
-#: The soft contacts, the default before :data:`STIFF_CONTACT` (elliptic cone,
-#: ``impratio`` 10, 10 no-slip iterations, MuJoCo's 20 ms ``solref``): they hold
-#: on a two-footed stance (0.2 mm in 60 s of ±4 deg roll) but let a loaded sole
-#: sink 4-10 mm and slide 1-12 mm under one leg's load; the contacts a test
-#: that needs "a contact that creeps under a step" names.
-SOFT_CONTACT = ContactSettings(impratio=10.0, solref=(0.02, 1.0))
+#: The stiff contacts of the one-legged-load study (``benchmarks/biped_contacts.md``):
+#: under 1 mm of penetration in the reactive steps, but the feet walk away under a
+#: 2 deg, 1 Hz roll tilt; not the default.
+STIFF_CONTACT = ContactSettings(impratio=1.0, solref=(0.002, 1.0))
 #: MuJoCo's defaults (the biped's contacts before issue 23), for comparison.
-DEFAULT_CONTACT = ContactSettings("pyramidal", 1.0, 0, (0.02, 1.0))
+DEFAULT_CONTACT = ContactSettings("pyramidal", 1.0, 0)
 
 
 @dataclass
