@@ -190,9 +190,9 @@ class BipedDec:
             (2.85 s: the four-bar's stiffness margin at rest, 0.34 m g h, and
             the parallel-legs split's 0.80 of its torque at that width; see
             ``trapezoid``) and after the two step pushes' first step (the
-            stepping's hand-over), measured
-            (``benchmarks/biped_human_set.py``, ``docs/biped_stepping.md``).
-            So the biped defaults to the paper's values.
+            stepping's hand-over), measured (``benchmarks/biped_human_set.py``,
+            ``docs/biped_stepping.md``). So the biped defaults to the paper's
+            values.
         hip_share: Share of the four-bar module's torque produced at the hip
             rolls, 0-1; ``None`` (default): from the body's stance width and
             soles (:func:`~declab.biped.frontal.hip_share_for`).
@@ -212,8 +212,7 @@ class BipedDec:
             hips_limited`); ``False`` (default): no limit. With the stiff
             contacts it halves the feet's walk under a 2 deg, 1 Hz roll tilt
             (162 -> 65 mm in 12 s) but does not keep both feet loaded
-            (``benchmarks/biped_contacts.md``, "Why a foot unloads"); with
-            the four-bar damped in space it keeps them loaded.
+            (``benchmarks/biped_contacts.md``, "Why a foot unloads").
         leg_rates: The frontal chain's leg joints' rates (ankle and hip
             roll): ``"mean"`` (default), both legs' mean; ``"loaded"``,
             weighted by the feet's loads, the loaded leg's
@@ -226,8 +225,8 @@ class BipedDec:
             2 deg, 1 Hz roll tilt fall, measured).
         space_damping: Where the four-bar module's damping in space
             (``space_kd``) acts: ``"any"`` (default), in every stance, or
-            ``"initial"``, in the trial's initial stance only,
-            off once a reactive step has begun (:func:`~declab.biped.frontal.
+            ``"initial"``, in the trial's initial stance only, off once a
+            reactive step has begun (:func:`~declab.biped.frontal.
             space_damping_gate`; issue 23, for :data:`SPACE_DAMPED_FOUR_BAR`).
         four_bar: The four-bar module's values before ``frontal``'s
             overrides, a key of :data:`FOUR_BARS`: ``"rate"`` (default, the
