@@ -11,6 +11,9 @@ write, and each such write pokes the server (:func:`poke`, on the address the
 task carries: :class:`declab.server.dispatcher.WakeSocket`), whose job streams
 then read the row at once; the same progress callback checks, a few times a second, whether the job
 was cancelled and then raises :class:`JobCancelled` out of the simulation.
+An interactive job publishes its preview first and then stores the run at a
+lower CPU priority (:mod:`declab.server.worker_priority`), so that the browser
+drawing that preview on the same cores goes first.
 
 Everything a process can keep between jobs (the SQLite connection, the run
 store, the imported and compiled simulation code) is kept in module globals, so
@@ -38,6 +41,7 @@ from declab.server.lifeline import guard
 from declab.server.previews import Preview, TraceBlock, make_preview, make_trace_block
 from declab.server.run_writer import RunOrigin, store_trial
 from declab.server.worker_preview import publish, publish_traces, traces_dir, withdraw
+from declab.server.worker_priority import run_low
 from declab.spec import ExperimentSpec
 from declab.store.catalog import RunRecord
 from declab.store.runs import Precision, RunStore
@@ -291,13 +295,21 @@ def execute_job(task: JobTask) -> JobResult:
         _publish(conn, preview, spec_json)  # encodes it once, for the early and the final answer
         with contextlib.suppress(sqlite3.Error):
             progress.finish()  # progress 1 now: the preview is there
-        # then the default /traces answer's values, as the file will hold them
-        traces = make_trace_block(task.run_id, trial.data, task.store_precision)
-        _publish_traces(task, traces, spec_json)
     timings["preview_s"] = time.perf_counter() - t_preview
+
+    def store() -> RunRecord:
+        if interactive:  # the default /traces answer's values, as the file will hold them
+            t_traces = time.perf_counter()
+            traces = make_trace_block(task.run_id, trial.data, task.store_precision)
+            _publish_traces(task, traces, spec_json)
+            timings["traces_s"] = time.perf_counter() - t_traces
+        return _record(task, spec, trial, timings)
+
     try:
         try:
-            record = _record(task, spec, trial, timings)
+            # once its preview is out, an interactive job's store is background
+            # work: below the priority of the browser drawing that preview
+            record = run_low(store) if interactive else store()
         except BaseException:
             with contextlib.suppress(sqlite3.Error):
                 withdraw(conn, task.run_id, traces_dir(task.db_path))  # no run: no preview
