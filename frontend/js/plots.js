@@ -161,7 +161,9 @@ export class TracePlot {
         ...o.series.map((s) => ({
           label: s.unit ? `${s.label} (${s.unit})` : s.label,
           stroke: s.color,
-          width: 1.5,
+          // 1 px: a software canvas (headless chromium, no GPU) strokes it as a
+          // hairline, about a third of the paint time of a 1.5 px line
+          width: 1,
           scale: s.scale || s.unit,
           dash: s.dash,
           value: (u, v) => (v === null || v === undefined ? "–" : Number(v.toPrecision(4)).toString()),

@@ -109,10 +109,16 @@ export class ResultsView {
     this.runId = null;
     this.joint = null;
     this.marker = null;
+    /** The shown cards' width (px) as open() found it (0: measure the new ones). */
+    this.knownWidth = 0;
   }
 
   async open(runId) {
     this.runId = runId;
+    // The shown run's cards are laid out already (the last frame): their width,
+    // read now, spares the new cards a forced layout of their own (:meth:`_drawTraces`).
+    const shown = this.root.querySelector("#trace-cards .plot");
+    this.knownWidth = shown ? shown.clientWidth : 0;
     this._clear();
     this.root.replaceChildren(h("p", { class: "hint" }, "Loading the run…"));
     let record, preview, columns, schema;
@@ -303,8 +309,10 @@ export class ResultsView {
       return { g, plot, card: h("section", { class: "card trace-card", "aria-label": g.title }, this._groupHead(g), plot) };
     });
     box.append(...cards.map((c) => c.card));
-    // One layout for every plot's width (the cards share one column), not one per plot.
-    const width = cards.length ? cards[0].plot.clientWidth : 0;
+    // One width for every plot (the cards share one column): the last run's cards'
+    // where open() read it, else one layout, not one per plot.
+    const width = this.knownWidth || (cards.length ? cards[0].plot.clientWidth : 0);
+    this.knownWidth = 0;
     const draw = (g, plot, traces) => {
       try {
         this._plotGroup(g, plot, traces, width);
