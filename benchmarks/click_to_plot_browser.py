@@ -384,6 +384,10 @@ def main() -> None:
         f"ratio click-to-plot / in process: {statistics.median(ratios):.2f} median "
         f"(range {min(ratios):.2f}-{max(ratios):.2f}, best/best {best:.2f}; target <= 1.6)"
     )
+    print(
+        "ratio of each click (sorted, to pool rounds): "
+        + " ".join(f"{r:.2f}" for r in sorted(ratios))
+    )
     print(f"numba cache files written while the servers ran: {len(compiled)}")
     for path in compiled[:10]:
         print(f"  {path}")
