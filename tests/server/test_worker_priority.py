@@ -1,9 +1,9 @@
 """An interactive job stores its run at a lower CPU priority, only after its preview is out.
 
-The preview is published (and progress 1 written) by the job's own thread at
-the worker's priority; the run file, its analysis and the ``/traces`` block are
-made by a store thread whose niceness is :data:`STORE_NICE` higher (Linux, where
-the niceness is per thread). A sweep point (no preview, nobody drawing) stores
+The preview and the ``/traces`` block are published (and progress 1 written)
+by the job's own thread at the worker's priority; the run's analysis, file and
+metrics are made by a store thread whose niceness is :data:`STORE_NICE` higher
+(Linux, where the niceness is per thread). A sweep point (no preview, nobody drawing) stores
 at the worker's priority. The job's thread keeps its priority afterwards.
 """
 
@@ -122,9 +122,10 @@ def test_an_interactive_job_stores_below_its_own_priority_after_the_preview(
         result = execute_job(_task(client))
     assert result.state == "done", result
     low = _expected_low(base_nice)
-    assert events == [("preview", base_nice), ("traces", low), ("write", low)]
+    # the preview and the /traces block (a client may wait for either) at the
+    # worker's priority, then the run file below it
+    assert events == [("preview", base_nice), ("traces", base_nice), ("write", low)]
     assert niceness() == base_nice
-    assert result.timings["traces_s"] >= 0.0 and result.timings["write_s"] > 0.0
 
 
 def test_a_sweep_point_stores_at_the_workers_priority(

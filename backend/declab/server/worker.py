@@ -33,6 +33,7 @@ import time
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any, Literal
 
@@ -295,20 +296,16 @@ def execute_job(task: JobTask) -> JobResult:
         _publish(conn, preview, spec_json)  # encodes it once, for the early and the final answer
         with contextlib.suppress(sqlite3.Error):
             progress.finish()  # progress 1 now: the preview is there
+        # then the default /traces answer's values, as the file will hold them (a
+        # client may be waiting for them: at the worker's priority)
+        traces = make_trace_block(task.run_id, trial.data, task.store_precision)
+        _publish_traces(task, traces, spec_json)
     timings["preview_s"] = time.perf_counter() - t_preview
-
-    def store() -> RunRecord:
-        if interactive:  # the default /traces answer's values, as the file will hold them
-            t_traces = time.perf_counter()
-            traces = make_trace_block(task.run_id, trial.data, task.store_precision)
-            _publish_traces(task, traces, spec_json)
-            timings["traces_s"] = time.perf_counter() - t_traces
-        return _record(task, spec, trial, timings)
-
     try:
         try:
-            # once its preview is out, an interactive job's store is background
-            # work: below the priority of the browser drawing that preview
+            # once its preview and traces are out, an interactive job's store is
+            # background work: below the priority of the browser drawing the preview
+            store = partial(_record, task, spec, trial, timings)
             record = run_low(store) if interactive else store()
         except BaseException:
             with contextlib.suppress(sqlite3.Error):

@@ -1,12 +1,12 @@
 """The store phase of an interactive job at a lower CPU priority (a per-thread nice on Linux).
 
 Once a worker has published a run's preview (progress 1: the dashboard asks for
-it and draws it), what is left of the job (the ``/traces`` block, the analysis,
-the run file's encoding, hash and fsync, the catalog's metrics) is background
-work: only the run's record waits for it. On cores shared with the browser that
-draws the preview and the server that sends it, that work competes with the
-drawing for the CPU. :func:`run_low` runs it in a thread whose niceness is
-raised by :data:`STORE_NICE` above the caller's: where the cores are busy the
+it and draws it) and its ``/traces`` block (a client may wait for it), what is
+left of the job (the analysis, the run file's encoding, hash and fsync, the
+catalog's metrics) is background work: only the run's record waits for it. On
+cores shared with the browser that draws the preview and the server that sends
+it, that work competes with the drawing for the CPU. :func:`run_low` runs it
+in a thread whose niceness is raised by :data:`STORE_NICE` above the caller's: where the cores are busy the
 scheduler gives the drawing the CPU first and the store the rest; where a core
 is free the store runs at full speed (the scheduler is work-conserving, so a
 store phase on an idle machine takes as long as before). The threads that a
@@ -17,7 +17,7 @@ A thread may raise its own niceness but, without privilege, never lower it
 again: the store threads stay low for their life and run nothing but store
 phases (a small pool, so that concurrent jobs in one process, e.g. a Dask
 worker of several threads, do not wait for each other); the job's own thread
-(simulation, preview) keeps the worker's priority. Where the niceness is per
+(simulation, preview, ``/traces`` block) keeps the worker's priority. Where the niceness is per
 process (not Linux), the store threads run at the caller's priority. Never
 imports FastAPI.
 """
