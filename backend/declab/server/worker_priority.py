@@ -5,21 +5,22 @@ it and draws it) and its ``/traces`` block (a client may wait for it), what is
 left of the job (the analysis, the run file's encoding, hash and fsync, the
 catalog's metrics) is background work: only the run's record waits for it. On
 cores shared with the browser that draws the preview and the server that sends
-it, that work competes with the drawing for the CPU. :func:`run_low` runs it
-in a thread whose niceness is raised by :data:`STORE_NICE` above the caller's: where the cores are busy the
-scheduler gives the drawing the CPU first and the store the rest; where a core
-is free the store runs at full speed (the scheduler is work-conserving, so a
-store phase on an idle machine takes as long as before). The threads that a
-store phase starts (the metrics, the hash: :mod:`declab.server.run_writer`,
-:mod:`declab.store.atomic`) inherit its niceness.
+it, that work competes with the drawing for the CPU. :func:`run_low` runs it in
+a thread whose niceness is raised by :data:`STORE_NICE` above the caller's:
+where the cores are busy the scheduler gives the drawing the CPU first and the
+store the rest; where a core is free the store runs at full speed (the
+scheduler is work-conserving, so a store phase on an idle machine takes as long
+as before). The threads that a store phase starts (the metrics, the hash:
+:mod:`declab.server.run_writer`, :mod:`declab.store.atomic`) inherit its
+niceness.
 
 A thread may raise its own niceness but, without privilege, never lower it
 again: the store threads stay low for their life and run nothing but store
 phases (a small pool, so that concurrent jobs in one process, e.g. a Dask
 worker of several threads, do not wait for each other); the job's own thread
-(simulation, preview, ``/traces`` block) keeps the worker's priority. Where the niceness is per
-process (not Linux), the store threads run at the caller's priority. Never
-imports FastAPI.
+(simulation, preview, ``/traces`` block) keeps the worker's priority. Where the
+niceness is per process (not Linux), the store threads run at the caller's
+priority. Never imports FastAPI.
 """
 
 from __future__ import annotations
