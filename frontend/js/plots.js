@@ -161,8 +161,8 @@ export class TracePlot {
         ...o.series.map((s) => ({
           label: s.unit ? `${s.label} (${s.unit})` : s.label,
           stroke: s.color,
-          // 1 px: a software canvas (headless chromium, no GPU) strokes it as a
-          // hairline, about a third of the paint time of a 1.5 px line
+          // 1 px: a software canvas (chromium without a GPU) strokes it as a
+          // hairline, not as a filled outline (draw-only opens 110/94 -> 92/29 ms)
           width: 1,
           scale: s.scale || s.unit,
           dash: s.dash,
