@@ -161,7 +161,9 @@ export class TracePlot {
         ...o.series.map((s) => ({
           label: s.unit ? `${s.label} (${s.unit})` : s.label,
           stroke: s.color,
-          width: 1.5,
+          // 1 px: a software canvas (chromium without a GPU) strokes it as a
+          // hairline, not as a filled outline (draw-only opens 110/94 -> 92/29 ms)
+          width: 1,
           scale: s.scale || s.unit,
           dash: s.dash,
           value: (u, v) => (v === null || v === undefined ? "–" : Number(v.toPrecision(4)).toString()),
