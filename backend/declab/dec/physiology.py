@@ -262,7 +262,18 @@ PHYSIOLOGY: tuple[PhysiologicalRange, ...] = (
     ),
     PhysiologicalRange("*.lowpass_ms", ("*",), 0.0, 300.0, 0.0, "lab choice"),
     PhysiologicalRange("vision.gain", ("*",), 0.0, 0.8, 0.3, "Peterka 2002; Assländer 2014"),
-    PhysiologicalRange("vision.threshold", ("*",), 0.0, 0.5, 0.1, "Mergner 2009"),
+    PhysiologicalRange(
+        "vision.threshold",
+        ("*",),
+        0.0,
+        0.5,
+        0.1,
+        "Mergner 2009",
+        lower_note="0 is the structural limit (no dead zone on the visual orientation; a"
+        " threshold is not negative), at the low end of the published visual position"
+        " thresholds (up to about 0.5 deg): a stationary scene's position signal does not"
+        " drift, so the visual weight, not a dead zone, sets how much it counts",
+    ),
     PhysiologicalRange(
         "vision.delay_ms",
         ("*",),
