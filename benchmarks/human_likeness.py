@@ -176,6 +176,7 @@ def fit(
     """Joint EC + EO identification of ``body``'s parameters (and the published
     behaviour ``targets``, module docstring); prints the result."""
     from declab.fit_eval import FitProgress
+    from declab.fit_params import parse_parameter
     from declab.identification import freiburg_conditions, identify, validate
     from declab.identification.behaviour import behaviour_targets
     from declab.identification.report import summary_table, write_identification
@@ -203,9 +204,12 @@ def fit(
     # The fit starts at the body's current defaults (identify's default; its
     # "before"), or at a saved fit.
     start = json.loads(Path(initial).read_text()) if initial else None
+    # A name with bounds (``ankle.gravity.gain=0.2:1``) is a user bound, not
+    # the physiology table's (its report then gives no reason at that bound).
+    chosen = [parse_parameter(n) if "=" in n else n for n in names or FIT_PARAMETERS[body]]
     result = identify(
         conditions,
-        names or FIT_PARAMETERS[body],
+        chosen,
         max_evaluations=budget,
         workers=workers,
         starts=starts,
@@ -239,7 +243,9 @@ def main() -> int:
     parser.add_argument("--initial", default=None, help="fit: JSON {parameter: value} to start at")
     parser.add_argument("--cycles", type=int, default=6, help="fit: PRTS cycles per simulation")
     parser.add_argument(
-        "--params", default=None, help="fit: comma-separated subset (default: the body's list)"
+        "--params",
+        default=None,
+        help="fit: comma-separated subset (default: the body's list); NAME=LO:HI: a user bound",
     )
     parser.add_argument(
         "--targets",
