@@ -174,6 +174,8 @@ def test_the_shipped_set_s_report_lists_exactly_the_values_near_a_bound_each_wit
             "hip.*.delay_ms",
             "hip.tilt.gain",
         }
+    if body == "sip":  # the refit of 2026-12-24 (the gravity gain held off its bound)
+        assert near == {"*.vision.threshold", "*.vision.delay_ms"}
     for r in rows:
         if r.near:
             assert r.reason.startswith(f"{r.side} bound"), r

@@ -116,19 +116,19 @@ GRAVITY_AT_REST = 0.196
 HUMAN_SETS: dict[str, dict[str, dict[str, Any]]] = {
     "sip": {
         "ankle": {
-            "kp": 0.8001,
-            "kd": 0.4035,
-            "ki": 0.1842,
-            "passive_k": 0.5165,
-            "passive_d": 0.1078,
-            "servo_delay": 0.1032,
-            "muscle_lowpass": 0.0838,
+            "kp": 0.91158,
+            "kd": 0.43652,
+            "ki": 0.099508,
+            "passive_k": 0.32700,
+            "passive_d": 0.025496,
+            "servo_delay": 0.094505,
+            "muscle_lowpass": 0.065692,
             **REWEIGHTING,
-            "tilt": {"gain": 0.25, "threshold": 0.2644 * _DEG, "delay": 0.1501},
-            "gravity": {"gain": 0.3245, "delay": 0.1501},
-            "acceleration": {"delay": 0.1501},
-            "contact": {"delay": 0.1501},
-            "vision": {"gain": 0.5307, "threshold": 0.0362 * _DEG, "delay": 0.1145},
+            "tilt": {"gain": 0.68237, "threshold": 0.30963 * _DEG, "delay": 0.17227},
+            "gravity": {"gain": 0.3245, "delay": 0.17227},  # held, not fitted (docstring)
+            "acceleration": {"delay": 0.17227},
+            "contact": {"delay": 0.17227},
+            "vision": {"gain": 0.35006, "threshold": 0.000601 * _DEG, "delay": 0.10024},
         },
     },
     "dip": {
