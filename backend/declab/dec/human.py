@@ -66,6 +66,19 @@ weight (0.99 of 0.2-1): the fit presses them (the FRF misfit is large);
 each bound's reason (physical, structural, measured or a lab choice) is in
 the physiology table and in the fit's bound report
 (:func:`declab.identification.bounds.human_set_bounds`).
+Then (2026-12-24, issue 22) the SIP's 13 other parameters were refitted
+jointly on the two 1 deg conditions and the amplitude targets
+(``benchmarks/human_likeness.py --fit sip --targets amplitude --starts 1``,
+175 points, 409 s on 2 loaded cores) with its gravity gain held at the
+earlier fit's 0.3245: fitted freely the gain goes to the lowest value allowed
+(0.153 of the range's 0.15, 0.2 of a user bound 0.2-1; scores EC / EO 0.071 /
+0.094 and 0.072 / 0.098), a bound with no recorded physiological reason.
+Scores (``benchmarks/human_likeness.py --bodies sip``, 6 cycles): eyes closed
+0.075 -> 0.074 (target 0.07, not met), eyes open 0.178 -> 0.111, leg gain
+over 0.05-0.4 Hz relative to 1 deg 1.10 / 0.84 / 0.64 / 0.50 -> 1.20 / 0.73
+/ 0.52 / 0.39 at 0.5 / 2 / 4 / 8 deg, 8 deg gain 1.22 -> 0.94 deg/deg.
+Within 2 % of a bound: the visual threshold (0.0006 deg, lower bound 0:
+structural, no dead zone) and delay (100.2 ms, lower bound 100: measured).
 Provenance,
 scores, limits and the validation on other conditions: ``docs/physiology.md``.
 
@@ -98,7 +111,8 @@ _DEG = 3.141592653589793 / 180.0
 #: the weight reached at the 1 deg PRTS (rms platform velocity 0.365 deg/s plus
 #: the presets' sensor noise, about 0.385 deg/s) equals the eyes-closed fit's
 #: gain (ankle 0.6241 -> 0.5685, hip 0.8283 -> 0.8029, humanoid knee 0.75 ->
-#: 0.713; the SIP's 0.3075 -> 0.25, its 1 deg score 0.077 -> 0.075), so the
+#: 0.713; the SIP's 0.3075 -> 0.25, its 1 deg score 0.077 -> 0.075; the SIP's
+#: weight at rest was refitted since, module docstring), so the
 #: 1 deg behaviour stays the fitted one and the gains fall with amplitude
 #: (DIP 8 deg / 1 deg leg gain 0.75 -> 0.42).
 REWEIGHTING: dict[str, Any] = {
