@@ -130,18 +130,18 @@ GRAVITY_AT_REST = 0.196
 HUMAN_SETS: dict[str, dict[str, dict[str, Any]]] = {
     "sip": {
         "ankle": {
-            "kp": 0.91158,
-            "kd": 0.43652,
-            "ki": 0.099508,
-            "passive_k": 0.32700,
-            "passive_d": 0.025496,
-            "servo_delay": 0.094505,
-            "muscle_lowpass": 0.065692,
+            "kp": 0.91435,
+            "kd": 0.44165,
+            "ki": 0.10968,
+            "passive_k": 0.32063,
+            "passive_d": 0.022444,
+            "servo_delay": 0.094121,
+            "muscle_lowpass": 0.065362,
             **REWEIGHTING,
-            "tilt": {"gain": 0.68237, "threshold": 0.30963 * _DEG, "delay": 0.17227},
-            "gravity": {"gain": 0.3245, "delay": 0.17227},  # held, not fitted (docstring)
-            "acceleration": {"delay": 0.17227},
-            "contact": {"delay": 0.17227},
+            "tilt": {"gain": 0.67991, "threshold": 0.30955 * _DEG, "delay": 0.17302},
+            "gravity": {"gain": 0.3245, "delay": 0.17302},  # held, not fitted (docstring)
+            "acceleration": {"delay": 0.17302},
+            "contact": {"delay": 0.17302},
             "vision": {"gain": 0.35006, "threshold": 0.000601 * _DEG, "delay": 0.10024},
         },
     },
