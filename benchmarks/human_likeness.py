@@ -32,7 +32,9 @@ Figs. 3 and 4 with the human set (the humanoid, which takes the body's ankle
 and hip), each a weighted hinge residual (``--amplitude-weight``,
 ``--figure-weight``); ``--targets none`` fits the 1 deg FRFs alone.
 ``--eo-seeds N`` averages the eyes-open condition's objective over N noise
-seeds (default 1, the preset's seed). The parameter check also lists the
+seeds (default 1, the preset's seed); ``--ec-weight N`` counts the
+eyes-closed condition N times (default 1: the two conditions alike; the SIP's
+targets, EC <= 0.07 against EO <= 0.12, were fitted with 2). The parameter check also lists the
 shipped set's values within 2 % of a bound with the reason each may sit
 there (:func:`declab.identification.bounds.human_set_bounds`).
 """
@@ -43,6 +45,7 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -172,6 +175,7 @@ def fit(
     target_cycles: int = 3,
     weights: tuple[float, float] = (1.0, 1.0),
     eo_seeds: int = 1,
+    ec_weight: int = 1,
 ) -> None:
     """Joint EC + EO identification of ``body``'s parameters (and the published
     behaviour ``targets``, module docstring); prints the result."""
@@ -184,6 +188,10 @@ def fit(
 
     spec = load_spec(ROOT / "experiments" / f"prts_tilt_{body}_1deg.toml")
     conditions = freiburg_conditions(spec, eo_seeds=eo_seeds)
+    # ``ec_weight`` N: the eyes-closed condition counted N times (its squared
+    # residuals weighted N: the same trial under further names).
+    extra = [replace(conditions[0], name=f"ec_1deg_x{i}") for i in range(2, ec_weight + 1)]
+    conditions = [conditions[0], *extra, *conditions[1:]]
     behaviour = behaviour_targets(
         spec,
         targets,
@@ -258,7 +266,15 @@ def main() -> int:
     parser.add_argument(
         "--eo-seeds", type=int, default=1, help="fit: noise seeds of the eyes-open condition"
     )
+    parser.add_argument(
+        "--ec-weight",
+        type=int,
+        default=1,
+        help="fit: the eyes-closed condition counted this many times (1-5)",
+    )
     args = parser.parse_args()
+    if not 1 <= args.ec_weight <= 5:
+        parser.error(f"--ec-weight {args.ec_weight}: an integer in 1-5")
     if args.fit:
         started = time.perf_counter()
         names = args.params.split(",") if args.params else None
@@ -274,6 +290,7 @@ def main() -> int:
             args.target_cycles,
             (args.amplitude_weight, args.figure_weight),
             args.eo_seeds,
+            args.ec_weight,
         )
         print(f"fit wall time {time.perf_counter() - started:.0f} s")
         return 0

@@ -137,19 +137,19 @@ GRAVITY_AT_REST = 0.196
 HUMAN_SETS: dict[str, dict[str, dict[str, Any]]] = {
     "sip": {
         "ankle": {
-            "kp": 0.91435,
-            "kd": 0.44165,
-            "ki": 0.10968,
-            "passive_k": 0.32063,
-            "passive_d": 0.022444,
-            "servo_delay": 0.094121,
-            "muscle_lowpass": 0.065362,
+            "kp": 0.90673,
+            "kd": 0.44211,
+            "ki": 0.1121,
+            "passive_k": 0.33086,
+            "passive_d": 0.022068,
+            "servo_delay": 0.094497,
+            "muscle_lowpass": 0.065644,
             **REWEIGHTING,
-            "tilt": {"gain": 0.67991, "threshold": 0.30955 * _DEG, "delay": 0.17302},
-            "gravity": {"gain": 0.3245, "delay": 0.17302},  # held, not fitted (docstring)
-            "acceleration": {"delay": 0.17302},
-            "contact": {"delay": 0.17302},
-            "vision": {"gain": 0.35006, "threshold": 0.000601 * _DEG, "delay": 0.10024},
+            "tilt": {"gain": 0.67963, "threshold": 0.30988 * _DEG, "delay": 0.17297},
+            "gravity": {"gain": 0.3245, "delay": 0.17297},  # held, not fitted (docstring)
+            "acceleration": {"delay": 0.17297},
+            "contact": {"delay": 0.17297},
+            "vision": {"gain": 0.35172, "threshold": 0.00044258 * _DEG, "delay": 0.10002},
         },
     },
     "dip": {
