@@ -69,23 +69,20 @@ the physiology table and in the fit's bound report
 Then (2026-12-24, issue 22) the SIP, with its gravity gain held at the
 earlier fit's 0.3245 (fitted freely the gain goes to the lowest value allowed,
 0.153 of the range's 0.15 or 0.2 of a user bound 0.2-1, a bound with no
-recorded physiological reason): a joint fit of its 13 other parameters on
-the two 1 deg conditions and the amplitude targets
-(``benchmarks/human_likeness.py --fit sip --targets amplitude --starts 1``,
-175 points, 409 s on 2 loaded cores; EC / EO 0.074 / 0.111), and an
-eyes-closed fit of its 10 non-visual parameters from there (``declab fit
---vision closed --targets amplitude``, 60 points, 74 s; EC 0.056, EO 0.138
-with the visual parameters refitted). The joint objective weighs the two
-conditions alike, the targets do not (EC <= 0.07, EO <= 0.12): the set is
-the point a quarter of the way from the joint fit to the eyes-closed one
-(non-visual values; the visual ones the joint fit's), where both targets
-hold. Scores (``benchmarks/human_likeness.py --bodies sip``, 6 cycles,
-noise seed 1; seed 2 in brackets): eyes closed 0.075 -> 0.069 (0.069), eyes
-open 0.178 -> 0.118 (0.119), leg gain over 0.05-0.4 Hz relative to 1 deg
-1.10 / 0.84 / 0.64 / 0.50 -> 1.20 / 0.72 / 0.52 / 0.39 at 0.5 / 2 / 4 / 8
-deg, 8 deg gain 1.22 -> 0.93 deg/deg. Within 2 % of a bound: the visual
-threshold (0.0006 deg, lower bound 0: structural, no dead zone) and delay
-(100.2 ms, lower bound 100: measured).
+recorded physiological reason): its 13 other parameters fitted jointly on
+the two 1 deg conditions and the amplitude targets, the eyes-closed
+condition counted twice (the targets are EC <= 0.07 against EO <= 0.12;
+counted once the fit ends at EC / EO 0.074 / 0.111, three times at 0.062 /
+0.123): ``benchmarks/human_likeness.py --fit sip --targets amplitude
+--starts 1 --ec-weight 2`` with the 13 as ``--params``, from a set between
+the once-counted fit (175 points, 409 s on 2 loaded cores) and an
+eyes-closed-only fit; 61 points, 55 s. Scores (``benchmarks/human_likeness.py
+--bodies sip``, 6 cycles, noise seed 1; seed 2 in brackets): eyes closed
+0.075 -> 0.067 (0.068), eyes open 0.178 -> 0.119 (0.1195), leg gain over
+0.05-0.4 Hz relative to 1 deg 1.10 / 0.84 / 0.64 / 0.50 -> 1.20 / 0.73 /
+0.52 / 0.39 at 0.5 / 2 / 4 / 8 deg, 8 deg gain 1.22 -> 0.945 deg/deg.
+Within 2 % of a bound: the visual threshold (0.0004 deg, lower bound 0:
+structural, no dead zone) and delay (100.0 ms, lower bound 100: measured).
 Provenance,
 scores, limits and the validation on other conditions: ``docs/physiology.md``.
 
