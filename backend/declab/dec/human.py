@@ -66,6 +66,23 @@ weight (0.99 of 0.2-1): the fit presses them (the FRF misfit is large);
 each bound's reason (physical, structural, measured or a lab choice) is in
 the physiology table and in the fit's bound report
 (:func:`declab.identification.bounds.human_set_bounds`).
+Then (2026-12-24, issue 22) the SIP, with its gravity gain held at the
+earlier fit's 0.3245 (fitted freely the gain goes to the lowest value allowed,
+0.153 of the range's 0.15 or 0.2 of a user bound 0.2-1, a bound with no
+recorded physiological reason): its 13 other parameters fitted jointly on
+the two 1 deg conditions and the amplitude targets, the eyes-closed
+condition counted twice (the targets are EC <= 0.07 against EO <= 0.12;
+counted once the fit ends at EC / EO 0.074 / 0.111, three times at 0.062 /
+0.123): ``benchmarks/human_likeness.py --fit sip --targets amplitude
+--starts 1 --ec-weight 2`` with the 13 as ``--params``, from a set between
+the once-counted fit (175 points, 409 s on 2 loaded cores) and an
+eyes-closed-only fit; 61 points, 55 s. Scores (``benchmarks/human_likeness.py
+--bodies sip``, 6 cycles, noise seed 1; seed 2 in brackets): eyes closed
+0.075 -> 0.067 (0.068), eyes open 0.178 -> 0.119 (0.1195), leg gain over
+0.05-0.4 Hz relative to 1 deg 1.10 / 0.84 / 0.64 / 0.50 -> 1.20 / 0.73 /
+0.52 / 0.39 at 0.5 / 2 / 4 / 8 deg, 8 deg gain 1.22 -> 0.945 deg/deg.
+Within 2 % of a bound: the visual threshold (0.0004 deg, lower bound 0:
+structural, no dead zone) and delay (100.0 ms, lower bound 100: measured).
 Provenance,
 scores, limits and the validation on other conditions: ``docs/physiology.md``.
 
@@ -98,7 +115,8 @@ _DEG = 3.141592653589793 / 180.0
 #: the weight reached at the 1 deg PRTS (rms platform velocity 0.365 deg/s plus
 #: the presets' sensor noise, about 0.385 deg/s) equals the eyes-closed fit's
 #: gain (ankle 0.6241 -> 0.5685, hip 0.8283 -> 0.8029, humanoid knee 0.75 ->
-#: 0.713; the SIP's 0.3075 -> 0.25, its 1 deg score 0.077 -> 0.075), so the
+#: 0.713; the SIP's 0.3075 -> 0.25, its 1 deg score 0.077 -> 0.075; the SIP's
+#: weight at rest was refitted since, module docstring), so the
 #: 1 deg behaviour stays the fitted one and the gains fall with amplitude
 #: (DIP 8 deg / 1 deg leg gain 0.75 -> 0.42).
 REWEIGHTING: dict[str, Any] = {
@@ -116,19 +134,19 @@ GRAVITY_AT_REST = 0.196
 HUMAN_SETS: dict[str, dict[str, dict[str, Any]]] = {
     "sip": {
         "ankle": {
-            "kp": 0.8001,
-            "kd": 0.4035,
-            "ki": 0.1842,
-            "passive_k": 0.5165,
-            "passive_d": 0.1078,
-            "servo_delay": 0.1032,
-            "muscle_lowpass": 0.0838,
+            "kp": 0.90673,
+            "kd": 0.44211,
+            "ki": 0.1121,
+            "passive_k": 0.33086,
+            "passive_d": 0.022068,
+            "servo_delay": 0.094497,
+            "muscle_lowpass": 0.065644,
             **REWEIGHTING,
-            "tilt": {"gain": 0.25, "threshold": 0.2644 * _DEG, "delay": 0.1501},
-            "gravity": {"gain": 0.3245, "delay": 0.1501},
-            "acceleration": {"delay": 0.1501},
-            "contact": {"delay": 0.1501},
-            "vision": {"gain": 0.5307, "threshold": 0.0362 * _DEG, "delay": 0.1145},
+            "tilt": {"gain": 0.67963, "threshold": 0.30988 * _DEG, "delay": 0.17297},
+            "gravity": {"gain": 0.3245, "delay": 0.17297},  # held, not fitted (docstring)
+            "acceleration": {"delay": 0.17297},
+            "contact": {"delay": 0.17297},
+            "vision": {"gain": 0.35172, "threshold": 0.00044258 * _DEG, "delay": 0.10002},
         },
     },
     "dip": {
