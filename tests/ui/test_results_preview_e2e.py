@@ -17,6 +17,8 @@ import pytest
 from playwright.sync_api import Browser, Page
 from playwright.sync_api import Error as PlaywrightError
 
+from serverproc import runs_done
+
 pytestmark = pytest.mark.timeout(180)
 
 SPEC: dict[str, Any] = {
@@ -30,12 +32,8 @@ SPEC: dict[str, Any] = {
 @pytest.fixture(scope="module")
 def run_id(lab: Any) -> str:
     with lab.api() as api:
-        created = api.post("/api/runs", json=SPEC).json()
-        deadline = time.monotonic() + 120
-        while api.get(f"/api/jobs/{created['job_id']}").json()["state"] != "done":
-            assert time.monotonic() < deadline, "the run did not finish"
-            time.sleep(0.2)
-    return str(created["run_id"])
+        (run,) = runs_done(api, [SPEC], 120, lab.log)
+    return run
 
 
 @dataclass
@@ -335,12 +333,8 @@ def other_run_id(lab: Any) -> str:
     """A run of the same layout as ``run_id`` (same columns), other values."""
     spec = {**SPEC, "stimuli": [{**SPEC["stimuli"][0], "amplitude_deg": 3.5}]}
     with lab.api() as api:
-        created = api.post("/api/runs", json=spec).json()
-        deadline = time.monotonic() + 120
-        while api.get(f"/api/jobs/{created['job_id']}").json()["state"] != "done":
-            assert time.monotonic() < deadline, "the run did not finish"
-            time.sleep(0.2)
-    return str(created["run_id"])
+        (run,) = runs_done(api, [spec], 120, lab.log)
+    return run
 
 
 def test_a_run_of_the_same_layout_reuses_the_plots_and_draws_the_same_pixels(
