@@ -70,6 +70,7 @@ from declab.biped.four_bars import (
     RATE_FOUR_BAR,
     SPACE_DAMPED_FOUR_BAR,
     SPACE_DAMPED_STANCE,
+    TILT_GATED_STANCE,
 )
 from declab.biped.frontal import four_bar_gains, four_bar_passive, hip_lever, hip_share_for
 from declab.biped.sensors import FRONTAL_JOINTS, NSENS, SAGITTAL_JOINTS, SENSORS
@@ -95,6 +96,8 @@ __all__ = [
     "SPACE_DAMPED_FOUR_BAR",
     "SPACE_DAMPED_STANCE",
     "SPACE_DAMPING",
+    "TILT_GATED_STANCE",
+    "TILT_LOWPASS",
     "BipedDec",
     "PlaneArrays",
     "step_sources",
@@ -119,6 +122,10 @@ LEG_RATES = ("mean", "loaded", "loaded_after_step")
 #: stance or in the initial one only (:func:`~declab.biped.frontal.
 #: space_damping_gate`).
 SPACE_DAMPING = ("any", "initial")
+#: ``BipedDec(tilt_lowpass=...)``: the four-bar's tilt-estimate low-pass in
+#: any stance or only once a reactive step has begun (:func:`~declab.biped.
+#: frontal.tilt_lowpass_gate`).
+TILT_LOWPASS = ("any", "after_step")
 #: The recorded outputs of a module (columns ``<module>_<column>``): its active
 #: torque parts and its estimates (the passive part is the body's joints').
 MODULE_OUTPUTS = {name: col for name, col in OUTPUT_COLUMNS.items() if name != "passive"}
@@ -228,6 +235,12 @@ class BipedDec:
             ``"initial"``, in the trial's initial stance only, off once a
             reactive step has begun (:func:`~declab.biped.frontal.
             space_damping_gate`; issue 23, for :data:`SPACE_DAMPED_FOUR_BAR`).
+        tilt_lowpass: Where the four-bar module's tilt-estimate low-pass
+            (its ``tilt.lowpass``) acts: ``"any"`` (default), in every
+            stance, or ``"after_step"``, only once a reactive step has begun
+            (the paper's unfiltered estimate in the initial stance;
+            :func:`~declab.biped.frontal.tilt_lowpass_gate`; issue 23, for
+            :data:`TILT_GATED_STANCE`).
         four_bar: The four-bar module's values before ``frontal``'s
             overrides, a key of :data:`FOUR_BARS`: ``"rate"`` (default, the
             servo's rate term) or ``"space_damped"``
@@ -248,6 +261,7 @@ class BipedDec:
         hip_limit: bool = False,
         leg_rates: str = "mean",
         space_damping: str = "any",
+        tilt_lowpass: str = "any",
         four_bar: str = "rate",
         dt: float = 0.001,
         g: float = GRAVITY,
@@ -319,19 +333,26 @@ class BipedDec:
         levers = np.array([*body.sole_levers, half]) * COP_MARGIN
         if not cop_limit:
             levers[:3] = np.inf
-        #: (7,) for the step: the COP's levers (m, above); 1.0 where the
+        #: (9,) for the step: the COP's levers (m, above); 1.0 where the
         #: frontal legs' rates are the loaded leg's (``leg_rates``); the
         #: four-bar's ``space_kd`` record value and 1.0 where it acts in the
-        #: initial stance only (``space_damping``).
+        #: initial stance only (``space_damping``); the four-bar's
+        #: ``tilt_lowpass`` record value (the filter's coefficient) and 1.0
+        #: where it acts once a step has begun only (``tilt_lowpass``).
         if space_damping not in SPACE_DAMPING:
             raise ParameterError(
                 "controller.space_damping", space_damping, ", ".join(SPACE_DAMPING)
             )
         self.space_damping = space_damping
+        if tilt_lowpass not in TILT_LOWPASS:
+            raise ParameterError("controller.tilt_lowpass", tilt_lowpass, ", ".join(TILT_LOWPASS))
+        self.tilt_lowpass = tilt_lowpass
         gates = [
             float(LEG_RATES.index(leg_rates)),
             float(self.front.P[0]["space_kd"]),
             1.0 if space_damping == "initial" else 0.0,
+            float(self.front.P[0]["tilt_lowpass"]),
+            1.0 if tilt_lowpass == "after_step" else 0.0,
         ]
         self.feet = np.append(levers, gates)
 

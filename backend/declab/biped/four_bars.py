@@ -22,6 +22,7 @@ __all__ = [
     "RATE_FOUR_BAR",
     "SPACE_DAMPED_FOUR_BAR",
     "SPACE_DAMPED_STANCE",
+    "TILT_GATED_STANCE",
 ]
 
 #: Changes to the sagittal values for the frontal modules: the four-bar's
@@ -110,6 +111,14 @@ SPACE_DAMPED_STANCE: dict[str, Any] = {
     "leg_rates": "loaded_after_step",
     "space_damping": "initial",
 }
+#: :data:`SPACE_DAMPED_STANCE` with the tilt estimate's 0.5 s low-pass
+#: gated like the damping in space (``tilt_lowpass="after_step"``,
+#: :func:`~declab.biped.frontal.tilt_lowpass_gate`): the paper's unfiltered
+#: estimate in the initial stance (so the tilt gain acts on the COM's roll
+#: at 0.08 Hz, lesson 8), the low-pass once a reactive step has begun (the
+#: step pushes' loaded feet). Not the default (measured:
+#: ``benchmarks/biped_contacts.md``, "The tilt low-pass gated").
+TILT_GATED_STANCE: dict[str, Any] = {**SPACE_DAMPED_STANCE, "tilt_lowpass": "after_step"}
 #: ``BipedDec(four_bar=...)``: the four-bar module's values, each the
 #: changes to the sagittal ankle's values (:data:`FRONTAL_CHANGES` included)
 #: that a ``frontal`` override (a spec's ``ankle_roll``) then changes again.

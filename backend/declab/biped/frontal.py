@@ -72,6 +72,7 @@ __all__ = [
     "load_shares",
     "parallel_legs",
     "space_damping_gate",
+    "tilt_lowpass_gate",
     "trapezoid_gravity",
 ]
 
@@ -261,3 +262,24 @@ def space_damping_gate(feet: Array, steps: float, Pf: Any) -> None:
     """
     if feet[6] != 0.0:
         Pf[0]["space_kd"] = feet[5] if steps == 0.0 else 0.0
+
+
+@jitable
+def tilt_lowpass_gate(feet: Array, steps: float, Pf: Any) -> None:
+    """The four-bar module's tilt-estimate low-pass (its record's
+    ``tilt_lowpass`` coefficient, ``Pf[0]``) for this step: with the gate on
+    (``feet[8]`` 1.0, ``BipedDec(tilt_lowpass="after_step")``) 1.0 (no
+    filter: the paper's estimate, eq. 6) in the initial stance and the
+    module's own coefficient (``feet[7]``) once a reactive step has begun
+    (``steps`` > 0); with it off nothing is written. The filter's state
+    carries over (with the coefficient 1 it is the processed velocity
+    itself), so the estimate does not jump at the switch.
+
+    Why (issue 23): the 0.5 s low-pass lags the estimate 14 deg at 0.08 Hz,
+    so the tilt gain (lesson 8's lever) no longer moves the COM's roll; the
+    unfiltered estimate leaves the step pushes' loaded feet sinking
+    (``benchmarks/biped_contacts.md``, "The tilt low-pass gated"). Tuned
+    here, not from human data.
+    """
+    if feet[8] != 0.0:
+        Pf[0]["tilt_lowpass"] = feet[7] if steps > 0.0 else 1.0

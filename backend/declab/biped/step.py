@@ -35,7 +35,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from declab.biped.feet import cop_limited, foot_load
-from declab.biped.frontal import four_bar_torques, load_shares, space_damping_gate
+from declab.biped.frontal import (
+    four_bar_torques,
+    load_shares,
+    space_damping_gate,
+    tilt_lowpass_gate,
+)
 from declab.biped.sensors import (
     FRONTAL_JOINTS,
     NJ,
@@ -88,7 +93,7 @@ def biped_step(
         sign: The DEC sign per BODY_JOINTS; ankle_gain, hip_gain: the ankle and
             hip rolls' summed torque per N m of the four-bar module's
             (:func:`~declab.biped.frontal.four_bar_gains`).
-        feet: (7,) the COP's levers from the ankle, m: behind, in front, to
+        feet: (9,) the COP's levers from the ankle, m: behind, in front, to
             the side, and the hips' load/unload lever (half the stance;
             :mod:`declab.biped.feet`; ``inf``: no limit); then 1.0 to take
             the frontal legs' rates from the loaded leg
@@ -96,11 +101,14 @@ def biped_step(
             loaded leg's once a reactive step has begun, 0.0 for their mean;
             then the four-bar's damping in space and 1.0 where it acts in the
             initial stance only (:func:`~declab.biped.frontal.
-            space_damping_gate`).
+            space_damping_gate`); then the four-bar's tilt low-pass
+            coefficient and 1.0 where it acts once a step has begun only
+            (:func:`~declab.biped.frontal.tilt_lowpass_gate`).
         steps: The reactive steps begun so far (the stepping's state, one
             control step old; 0 without stepping).
     """
     space_damping_gate(feet, steps, Pf)
+    tilt_lowpass_gate(feet, steps, Pf)
     pitch, wy, ax, az, roll, wx, ar = read_planes(x, nz, sign, g, Ws, Wf)
     touch = x["touch"]
     w_l, w_r = load_shares(touch)
