@@ -23,6 +23,7 @@ from declab.biped.controller import (
     LOW_RATE_FOUR_BAR,
     SPACE_DAMPED_FOUR_BAR,
     SPACE_DAMPED_STANCE,
+    TILT_GATED_STANCE,
     BipedDec,
 )
 from declab.biped.foot_slip import loaded_slip
@@ -355,3 +356,56 @@ def test_without_a_step_the_gated_option_is_the_space_damped_four_bar_to_the_bit
         ctl = BipedDec(bm.body, dt=bm.dt, **kw)
         tables.append(simulate_biped(stim, 1.0, body=bm, controller=ctl).data)
     assert np.array_equal(tables[0].to_numpy(), tables[1].to_numpy(), equal_nan=True)
+
+
+def _com_roll(tilt_gain: float, **controller: Any) -> float:
+    """``biped_frontal_tilt``'s stimulus (37.5 s of +-4 deg roll at 0.08 Hz),
+    stiff contacts, the four-bar's tilt gain ``tilt_gain``: the COM's roll
+    (peak to peak, :func:`~declab.analysis.sway.com_angles`) over the
+    platform's."""
+    from declab.analysis.sway import com_angles
+
+    bm = build_biped_model(biped(), 0.001, STIFF_CONTACT)
+    front = {"ankle_roll": {"tilt": {"gain": tilt_gain}}}
+    ctl = BipedDec(bm.body, dt=bm.dt, frontal=front, **controller)
+    stim = InPlane(SupportTiltSine(amplitude=deg(4.0), frequency=0.08), "frontal")
+    tr = simulate_biped([stim], 37.5, body=bm, controller=ctl)
+    assert tr.outcome == "completed"
+    roll = com_angles(tr.data, bm.body.sagittal.ankle_height)["com_roll_angle"]
+    return float(np.ptp(roll) / np.ptp(tr.data.platform_roll))
+
+
+#: :data:`SPACE_DAMPED_STANCE` as ``four_bar="space_damped"`` (so that a
+#: ``frontal`` change adds to it; ``tests/test_biped_four_bars.py``).
+_STANCE: dict[str, Any] = {
+    "four_bar": "space_damped",
+    "hip_limit": True,
+    "leg_rates": "loaded_after_step",
+    "space_damping": "initial",
+}
+
+
+def test_the_tilt_gated_four_bar_keeps_the_tilt_gain_lever_with_stiff_feet() -> None:
+    """Lesson 8's lever: raising the four-bar's tilt gain 0.75 -> 1 brings the
+    COM's roll below half the platform's with the tilt low-pass gated to the
+    stepping (``tilt_lowpass="after_step"``, measured 0.444 -> 0.369 on the
+    preset), where the 0.5 s low-pass in every stance leaves it above
+    (:data:`SPACE_DAMPED_STANCE`, 0.612 -> 0.604), so the check can fail."""
+    gated = [_com_roll(g, **_STANCE, tilt_lowpass="after_step") for g in (0.75, 1.0)]
+    assert gated[1] < 0.5 and gated[0] - gated[1] > 0.05, gated
+    always = [_com_roll(g, **_STANCE) for g in (0.75, 1.0)]
+    assert always[1] > 0.5 and always[0] - always[1] < 0.02, always
+
+
+def test_the_tilt_gated_four_bar_stands_the_lateral_step_pushes() -> None:
+    """The 200 and 220 N lateral step pushes (7 s, the presets' stepping)
+    with :data:`TILT_GATED_STANCE`: both end standing after their steps
+    (measured; with the filter's state carried into the first step instead of
+    starting from rest both fell, 4.17 / 3.21 s)."""
+    bm = build_biped_model(biped(), 0.001, STIFF_CONTACT)
+    st = Stepping(swing_time_s=0.35, clearance_m=0.04, margin_m=0.1, lookahead_s=0.0, max_steps=2)
+    for force in (200.0, 220.0):
+        ctl = BipedDec(bm.body, dt=bm.dt, **TILT_GATED_STANCE)
+        push = InPlane(Push(force, 0.2, 1.0, "pelvis", 0.08), "frontal")
+        tr = simulate_biped([push], 7.0, body=bm, controller=ctl, stepping=st)
+        assert tr.outcome == "stepped", (force, tr.outcome, tr.data.time.iloc[-1])

@@ -88,16 +88,24 @@ def test_the_tilt_gated_stance_is_the_space_damped_one_with_the_gate() -> None:
 @pytest.mark.parametrize("steps", [0.0, 1.0, 2.0])
 def test_the_tilt_gate_filters_only_once_a_step_has_begun(steps: float) -> None:
     """The gate writes the four-bar's low-pass coefficient for the step: 1.0
-    (no filter, the paper's estimate) before a step, the module's after;
-    with the gate off it writes nothing."""
+    (no filter, the paper's estimate) before a step, the module's after; at
+    the first step (the coefficient still 1.0) the filtered velocity starts
+    from rest and the estimate's angle stays; with the gate off it writes
+    nothing."""
     c = BipedDec(biped(), fast=False, **TILT_GATED_STANCE)
-    P = c.front.P.copy()
-    tilt_lowpass_gate(c.feet, steps, P)
+    P, S = c.front.P.copy(), c.front.S.copy()
+    S[0]["tilt_v"], S[0]["tilt_x"] = 0.1, 0.02
+    P[0]["tilt_lowpass"] = 1.0  # as the initial stance's steps left it
+    tilt_lowpass_gate(c.feet, steps, P, S)
     assert P[0]["tilt_lowpass"] == (c.feet[7] if steps else 1.0)
+    assert (S[0]["tilt_v"], S[0]["tilt_x"]) == (0.0 if steps else 0.1, 0.02)
+    S[0]["tilt_v"] = 0.1
+    tilt_lowpass_gate(c.feet, steps, P, S)  # the next step: the state runs on
+    assert S[0]["tilt_v"] == 0.1
     off = BipedDec(biped(), fast=False, **SPACE_DAMPED_STANCE)
-    P = off.front.P.copy()
-    tilt_lowpass_gate(off.feet, steps, P)
-    assert P.tobytes() == off.front.P.tobytes()
+    P, S = off.front.P.copy(), off.front.S.copy()
+    tilt_lowpass_gate(off.feet, steps, P, S)
+    assert P.tobytes() == off.front.P.tobytes() and S.tobytes() == off.front.S.tobytes()
 
 
 def test_without_a_step_the_gated_tilt_is_the_unfiltered_one_to_the_bit() -> None:

@@ -237,8 +237,9 @@ class BipedDec:
             space_damping_gate`; issue 23, for :data:`SPACE_DAMPED_FOUR_BAR`).
         tilt_lowpass: Where the four-bar module's tilt-estimate low-pass
             (its ``tilt.lowpass``) acts: ``"any"`` (default), in every
-            stance, or ``"after_step"``, only once a reactive step has begun
-            (the paper's unfiltered estimate in the initial stance;
+            stance, or ``"after_step"``, only once a reactive step has begun,
+            the filter starting from rest (the paper's unfiltered estimate in
+            the initial stance;
             :func:`~declab.biped.frontal.tilt_lowpass_gate`; issue 23, for
             :data:`TILT_GATED_STANCE`).
         four_bar: The four-bar module's values before ``frontal``'s
@@ -352,7 +353,7 @@ class BipedDec:
             float(self.front.P[0]["space_kd"]),
             1.0 if space_damping == "initial" else 0.0,
             float(self.front.P[0]["tilt_lowpass"]),
-            1.0 if tilt_lowpass == "after_step" else 0.0,
+            float(TILT_LOWPASS.index(tilt_lowpass)),
         ]
         self.feet = np.append(levers, gates)
 

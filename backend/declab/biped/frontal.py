@@ -265,21 +265,27 @@ def space_damping_gate(feet: Array, steps: float, Pf: Any) -> None:
 
 
 @jitable
-def tilt_lowpass_gate(feet: Array, steps: float, Pf: Any) -> None:
+def tilt_lowpass_gate(feet: Array, steps: float, Pf: Any, Sf: Any) -> None:
     """The four-bar module's tilt-estimate low-pass (its record's
     ``tilt_lowpass`` coefficient, ``Pf[0]``) for this step: with the gate on
     (``feet[8]`` 1.0, ``BipedDec(tilt_lowpass="after_step")``) 1.0 (no
     filter: the paper's estimate, eq. 6) in the initial stance and the
     module's own coefficient (``feet[7]``) once a reactive step has begun
-    (``steps`` > 0); with it off nothing is written. The filter's state
-    carries over (with the coefficient 1 it is the processed velocity
-    itself), so the estimate does not jump at the switch.
+    (``steps`` > 0); with it off nothing is written. At the first step the
+    filter starts from rest (its state ``tilt_v``, ``Sf[0]``, the filtered
+    velocity that eq. 6 integrates, set to 0; the estimate's angle
+    ``tilt_x`` kept).
 
     Why (issue 23): the 0.5 s low-pass lags the estimate 14 deg at 0.08 Hz,
-    so the tilt gain (lesson 8's lever) no longer moves the COM's roll; the
-    unfiltered estimate leaves the step pushes' loaded feet sinking
-    (``benchmarks/biped_contacts.md``, "The tilt low-pass gated"). Tuned
-    here, not from human data.
+    so the tilt gain (lesson 8's lever) no longer moves the COM's roll, and
+    the unfiltered estimate leaves the 180 N lateral step push's loaded foot
+    sinking 23.6 mm. Why from rest: with the state carried over (the
+    unfiltered velocity of the push's instant, then held 0.5 s by the filter
+    and integrated) the 200 and 220 N lateral step pushes fall (4.17 /
+    3.21 s, measured). ``benchmarks/biped_contacts.md``, "The tilt low-pass
+    gated". Tuned here, not from human data.
     """
     if feet[8] != 0.0:
+        if steps > 0.0 and Pf[0]["tilt_lowpass"] == 1.0 and feet[7] < 1.0:
+            Sf[0]["tilt_v"] = 0.0  # the filter starts from rest at the first step
         Pf[0]["tilt_lowpass"] = feet[7] if steps > 0.0 else 1.0

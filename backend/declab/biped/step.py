@@ -108,7 +108,7 @@ def biped_step(
             control step old; 0 without stepping).
     """
     space_damping_gate(feet, steps, Pf)
-    tilt_lowpass_gate(feet, steps, Pf)
+    tilt_lowpass_gate(feet, steps, Pf, Sf)
     pitch, wy, ax, az, roll, wx, ar = read_planes(x, nz, sign, g, Ws, Wf)
     touch = x["touch"]
     w_l, w_r = load_shares(touch)
