@@ -114,10 +114,15 @@ SPACE_DAMPED_STANCE: dict[str, Any] = {
 #: :data:`SPACE_DAMPED_STANCE` with the tilt estimate's 0.5 s low-pass
 #: gated like the damping in space (``tilt_lowpass="after_step"``,
 #: :func:`~declab.biped.frontal.tilt_lowpass_gate`): the paper's unfiltered
-#: estimate in the initial stance (so the tilt gain acts on the COM's roll
-#: at 0.08 Hz, lesson 8), the low-pass once a reactive step has begun (the
-#: step pushes' loaded feet). Not the default (measured:
-#: ``benchmarks/biped_contacts.md``, "The tilt low-pass gated").
+#: estimate in the initial stance, the low-pass (starting from rest) once a
+#: reactive step has begun. Measured with the stiff contacts: lesson 8's
+#: lever back (the tilt gain 0.75 -> 1 takes the COM's roll from 0.444 to
+#: 0.369 of the platform's; 0.612 -> 0.604 with the low-pass throughout),
+#: the soles within 0.25 mm under 60 s of 2 deg at 1 Hz roll, and the
+#: 180-220 N lateral and 200 N forward step pushes standing (180 N lateral:
+#: 1.11 mm of loaded penetration, 23.6 mm without any low-pass). Not the
+#: default: the stance-width hip share stops rising at 40 cm (0.892 ->
+#: 0.886; ``benchmarks/biped_contacts.md``, "The tilt low-pass gated").
 TILT_GATED_STANCE: dict[str, Any] = {**SPACE_DAMPED_STANCE, "tilt_lowpass": "after_step"}
 #: ``BipedDec(four_bar=...)``: the four-bar module's values, each the
 #: changes to the sagittal ankle's values (:data:`FRONTAL_CHANGES` included)
