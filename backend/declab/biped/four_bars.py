@@ -22,6 +22,7 @@ __all__ = [
     "RATE_FOUR_BAR",
     "SPACE_DAMPED_FOUR_BAR",
     "SPACE_DAMPED_STANCE",
+    "TILT_GATED_STANCE",
 ]
 
 #: Changes to the sagittal values for the frontal modules: the four-bar's
@@ -110,6 +111,19 @@ SPACE_DAMPED_STANCE: dict[str, Any] = {
     "leg_rates": "loaded_after_step",
     "space_damping": "initial",
 }
+#: :data:`SPACE_DAMPED_STANCE` with the tilt estimate's 0.5 s low-pass
+#: gated like the damping in space (``tilt_lowpass="after_step"``,
+#: :func:`~declab.biped.frontal.tilt_lowpass_gate`): the paper's unfiltered
+#: estimate in the initial stance, the low-pass (starting from rest) once a
+#: reactive step has begun. Measured with the stiff contacts: lesson 8's
+#: lever back (the tilt gain 0.75 -> 1 takes the COM's roll from 0.444 to
+#: 0.369 of the platform's; 0.612 -> 0.604 with the low-pass throughout),
+#: the soles within 0.25 mm under 60 s of 2 deg at 1 Hz roll, and the
+#: 180-220 N lateral and 200 N forward step pushes standing (180 N lateral:
+#: 1.11 mm of loaded penetration, 23.6 mm without any low-pass). Not the
+#: default: the stance-width hip share stops rising at 40 cm (0.892 ->
+#: 0.886; ``benchmarks/biped_contacts.md``, "The tilt low-pass gated").
+TILT_GATED_STANCE: dict[str, Any] = {**SPACE_DAMPED_STANCE, "tilt_lowpass": "after_step"}
 #: ``BipedDec(four_bar=...)``: the four-bar module's values, each the
 #: changes to the sagittal ankle's values (:data:`FRONTAL_CHANGES` included)
 #: that a ``frontal`` override (a spec's ``ankle_roll``) then changes again.
