@@ -7,12 +7,16 @@ the ``vision`` switch (:func:`freiburg_conditions`). A condition may run
 under several noise seeds (:attr:`Condition.seeds`): its residual rows are
 then every seed's, each scaled by ``1 / sqrt(N)``, so its share of the
 objective is the mean of the single-seed ones
-(:func:`declab.identification.evaluator.merge_seeds`).
+(:func:`declab.identification.evaluator.merge_seeds`). A condition's
+:attr:`Condition.weight` ``w`` scales its residual rows by ``sqrt(w)``, so
+the objective counts it ``w`` times without simulating it again
+(:class:`declab.identification.evaluator.JointEvaluator`).
 """
 
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -33,11 +37,13 @@ __all__ = [
     "PUBLISHED_8DEG_GAIN_MAX",
     "PUBLISHED_AMPLITUDE_RATIOS",
     "Bound",
+    "WEIGHT_RANGE",
     "Condition",
     "Target",
     "TargetEvaluation",
     "TargetTask",
     "check_targets",
+    "check_weight",
     "condition_tasks",
     "freiburg_conditions",
     "low_band_gain",
@@ -63,6 +69,12 @@ class Condition:
         seeds: Noise seeds to run the spec under (its ``seed`` replaced by
             each), the condition's objective the mean of theirs; empty: the
             spec's own seed, one trial (the default).
+        weight: How many times the objective counts the condition
+            (:data:`WEIGHT_RANGE`, default 1): its residual rows (a fallen
+            trial's penalty rows too) are scaled by ``sqrt(weight)``, the
+            trial simulated once. The intervals count its rows once, as a
+            weighted least-squares fit does (the weight is emphasis, not
+            more data; :attr:`JointEvaluator.independent_rows`).
     """
 
     name: str
@@ -70,8 +82,10 @@ class Condition:
     reference: Mapping[str, ReferenceFrf]
     segments: tuple[str, ...]
     seeds: tuple[int, ...] = ()
+    weight: float = 1.0
 
     def __post_init__(self) -> None:
+        check_weight(f"conditions.{self.name}.weight", self.weight)
         bad = [
             s
             for s in self.seeds
@@ -98,8 +112,29 @@ class Condition:
             )
 
 
+#: The allowed condition weights: ``lower < weight <= upper``.
+WEIGHT_RANGE = (0.0, 10.0)
+
+
+def check_weight(name: str, weight: object) -> float:
+    """``weight`` as a float if it is a number in :data:`WEIGHT_RANGE`
+    (``0 < w <= 10``).
+
+    Raises:
+        ParameterError: Naming ``name`` and the allowed range otherwise.
+    """
+    lo, hi = WEIGHT_RANGE
+    if not isinstance(weight, numbers.Real) or isinstance(weight, bool) or not lo < weight <= hi:
+        raise ParameterError(name, weight, f"a number in ({lo:g}, {hi:g}] (1: counted once)")
+    return float(weight)
+
+
 def freiburg_conditions(
-    spec: ExperimentSpec, visions: Sequence[str] = ("closed", "open"), *, eo_seeds: int = 1
+    spec: ExperimentSpec,
+    visions: Sequence[str] = ("closed", "open"),
+    *,
+    eo_seeds: int = 1,
+    ec_weight: float = 1.0,
 ) -> list[Condition]:
     """The Freiburg conditions for the body of ``spec``: its spec with
     ``vision`` set to each of ``visions`` against the shipped reference of
@@ -121,7 +156,8 @@ def freiburg_conditions(
         label = "ec" if vision == "closed" else "eo"
         n = eo_seeds if vision == "open" else 1
         seeds = tuple(range(spec.seed, spec.seed + n)) if n > 1 else ()
-        out.append(Condition(f"{label}_1deg", one, ref, segments, seeds))
+        weight = ec_weight if vision == "closed" else 1.0
+        out.append(Condition(f"{label}_1deg", one, ref, segments, seeds, weight))
     return out
 
 

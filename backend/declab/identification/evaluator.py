@@ -4,7 +4,7 @@
 point (in a process pool; a condition of several noise seeds runs one trial
 per seed, merged by :func:`merge_seeds`), caches the point, counts it
 against the budget and stacks the residuals (each condition's relative FRF
-errors, then the
+errors, scaled by ``sqrt`` of its weight, then the
 hinge rows of the behaviour targets, :class:`~declab.identification.conditions.Target`,
 whose trials run beside the conditions', then the prior and constraint rows
 of :func:`declab.identification.joint.identify`).
@@ -98,14 +98,19 @@ class JointEvaluator:
         ),
         n_targets: int = 0,
         seeds: Sequence[int] | None = None,
+        weights: Sequence[float] | None = None,
     ) -> None:
         """``tasks(x)``: the point's jobs, ``seeds[c]`` tasks of each of the
         ``n_conditions`` conditions (default one each; merged by
-        :func:`merge_seeds`) then ``n_targets`` target tasks;
+        :func:`merge_seeds`) then ``n_targets`` target tasks; ``weights[c]``:
+        how many times the objective counts condition ``c`` (default 1
+        each; :attr:`~declab.identification.conditions.Condition.weight`);
         ``targets(conditions, targets)``: the targets' residual rows from
         those evaluations; ``extra(x)``: the prior and constraint rows."""
         self.tasks, self.n_conditions, self.pool = tasks, n_conditions, pool
         self.seeds = list(seeds) if seeds is not None else [1] * n_conditions
+        self.weights = list(weights) if weights is not None else [1.0] * n_conditions
+        self._row_scale = [math.sqrt(w) for w in self.weights]
         self.extra, self.targets, self.n_targets = extra, targets, n_targets
         self.progress, self.budget = progress, budget
         self.cache: dict[tuple[float, ...], list[Any]] = {}
@@ -173,7 +178,10 @@ class JointEvaluator:
     def independent_rows(self) -> int:
         """The conditions' data rows counting each condition's once, not once
         per seed (the seeds' misfits are mostly the same model error, not
-        independent noise): the intervals' degrees of freedom."""
+        independent noise) nor ``weight`` times (a weight is emphasis, not
+        more data: as in weighted least squares, the misfit sums the
+        weighted squares over the rows measured): the intervals' degrees of
+        freedom."""
         return sum(size // n for size, n in zip(self.sizes, self.seeds, strict=True))
 
     def stacked(self, x: FloatArray, evs: list[Any]) -> FloatArray:
@@ -193,13 +201,17 @@ class JointEvaluator:
         return 0.5 * float(r @ r)
 
     def residuals(self, evs: list[Any]) -> FloatArray:
-        """The conditions' data residuals (a fallen one: :data:`FALL_PENALTY` each)."""
+        """The conditions' data residuals (a fallen one: :data:`FALL_PENALTY`
+        each), each condition's scaled by ``sqrt`` of its weight (so its
+        squares count ``weight`` times, as if listed that many times)."""
         parts = []
         for c, ev in enumerate(evs[: self.n_conditions]):
             if ev.residuals is None:
-                parts.append(np.full(max(self.sizes[c], 1), FALL_PENALTY))
+                rows = np.full(max(self.sizes[c], 1), FALL_PENALTY)
             else:
-                parts.append(ev.residuals)
+                rows = np.asarray(ev.residuals, dtype=float)
+            scale = self._row_scale[c]
+            parts.append(rows if scale == 1.0 else scale * rows)
         return np.concatenate(parts)
 
 

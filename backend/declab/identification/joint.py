@@ -27,7 +27,12 @@ reflective ``least_squares``):
 
 A condition of several noise seeds (:attr:`Condition.seeds`) stacks every
 seed's rows scaled by ``1 / sqrt(N)``: its objective is the mean of the
-single-seed ones. A condition whose body falls (under any of its seeds)
+single-seed ones. A condition of weight ``w`` (:attr:`Condition.weight`)
+has its rows scaled by ``sqrt(w)``: the objective counts it ``w`` times,
+the trial simulated once; the intervals count its rows once (weighted least
+squares: the misfit is the weighted sum of squares over the rows measured),
+and the scores and the progress' mean distance stay unweighted (each
+condition's own distance). A condition whose body falls (under any of its seeds)
 scores :data:`declab.fit.FALL_PENALTY` per residual. Each start's
 optimisation has its own share of the evaluation budget. The fit starts
 from the spec's own values (the shipped set, unless ``initial`` says
@@ -145,6 +150,7 @@ class Identification:
             empty where its trial fell) at the start and at the fit.
         target_residuals_after: ``{target: its weighted hinge rows' sum of
             squares}`` at the fit (0: inside every band).
+        condition_weights: ``{condition: weight}`` (:attr:`Condition.weight`).
     """
 
     parameters: tuple[FitParameter, ...]
@@ -166,6 +172,7 @@ class Identification:
     targets_before: dict[str, dict[str, float]] = field(default_factory=dict)
     targets_after: dict[str, dict[str, float]] = field(default_factory=dict)
     target_residuals_after: dict[str, float] = field(default_factory=dict)
+    condition_weights: dict[str, float] = field(default_factory=dict)
 
     def bound_margins(self) -> dict[str, float]:
         """Each fitted value's distance to its nearer bound, as a fraction of
@@ -252,7 +259,10 @@ def identify(
     rows = target_residuals(conditions, targets)
     n = len(conditions)
     seeds = [max(1, len(c.seeds)) for c in conditions]
-    ev = JointEvaluator(tasks, n, pool, progress, max_evaluations, extra, rows, len(targets), seeds)
+    weights = [c.weight for c in conditions]
+    ev = JointEvaluator(
+        tasks, n, pool, progress, max_evaluations, extra, rows, len(targets), seeds, weights
+    )
     try:
         x_first, first = _first_start(ev, raws[0], joints, params, initial)
         points = [x_first, *_lhs_starts(len(params), starts - 1, seed)]
@@ -281,6 +291,7 @@ def identify(
         targets_before=target_values(conditions, targets, first),
         targets_after=target_values(conditions, targets, best),
         target_residuals_after=target_costs(conditions, targets, best),
+        condition_weights={c.name: c.weight for c in conditions},
     )
 
 

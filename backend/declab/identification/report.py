@@ -38,6 +38,7 @@ def identification_dict(
     return _finite(
         {
             "conditions": list(result.conditions),
+            "condition_weights": result.condition_weights,
             "regularisation": result.regularisation,
             "n_evaluations": result.n_evaluations,
             "wall_time_s": result.wall_time_s,
@@ -119,11 +120,12 @@ def summary_table(result: Identification, validation: Sequence[ValidationRow] = 
         f"objective {result.objective_before:.4g} (before: the start set) ->"
         f" {result.objective_after:.4g} (the best evaluated point)"
     )
-    lines.append(f"{'condition':12s} {'segment':8s} {'before':>8s} {'after':>8s}")
+    lines.append(f"{'condition':12s} {'segment':8s} {'before':>8s} {'after':>8s}  weight")
     for cond in result.conditions:
+        weight = result.condition_weights.get(cond, 1.0)
         for seg, after in result.scores_after[cond].items():
             before = result.scores_before[cond].get(seg, math.nan)
-            lines.append(f"{cond:12s} {seg:8s} {before:8.3f} {after:8.3f}")
+            lines.append(f"{cond:12s} {seg:8s} {before:8.3f} {after:8.3f}  {weight:g}")
     if result.targets_after:
         lines.append("")
         lines.append(f"{'target':16s} quantities before -> after (hinge cost after)")

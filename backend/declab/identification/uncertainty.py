@@ -17,6 +17,9 @@ would pin every parameter): a parameter is flagged **poorly identified**
 when its data-only interval (``J_d^T J_d`` with a tiny ridge, so a direction
 the data do not see gets an infinite interval) is wider than half its
 physiological range, and a pair as **confounded** when ``|corr| > 0.9``.
+A weighted condition (rows scaled by ``sqrt(w)``) is weighted least squares:
+``r_d`` and ``J`` hold its scaled rows, ``m_d`` counts them once (as a
+condition's noise seeds' rows are counted once).
 """
 
 from __future__ import annotations
@@ -98,7 +101,8 @@ def identifiability(
     ``n_data`` rows are the data's (default: all), the rest priors.
     ``n_independent``: the data rows counted for the misfit's degrees of
     freedom (default ``n_data``; fewer where rows repeat a condition under
-    other noise seeds, scaled by ``1 / sqrt(N)``)."""
+    other noise seeds, scaled by ``1 / sqrt(N)``; a weighted condition's
+    rows, scaled by ``sqrt(w)``, count once)."""
     m, n = jac.shape
     m_d = m if n_data is None else int(n_data)
     dof = m_d if n_independent is None else int(n_independent)
