@@ -32,9 +32,12 @@ Figs. 3 and 4 with the human set (the humanoid, which takes the body's ankle
 and hip), each a weighted hinge residual (``--amplitude-weight``,
 ``--figure-weight``); ``--targets none`` fits the 1 deg FRFs alone.
 ``--eo-seeds N`` averages the eyes-open condition's objective over N noise
-seeds (default 1, the preset's seed); ``--ec-weight N`` counts the
-eyes-closed condition N times (default 1: the two conditions alike; the SIP's
-targets, EC <= 0.07 against EO <= 0.12, were fitted with 2). The parameter check also lists the
+seeds (default 1, the preset's seed); ``--ec-weight W`` counts the
+eyes-closed condition W times (0 < W <= 10, the library's
+:attr:`declab.identification.Condition.weight`: its rows scaled by
+``sqrt(W)``, the trial simulated once; default 1: the two conditions alike;
+the SIP's targets, EC <= 0.07 against EO <= 0.12, were fitted with 2, as
+``declab fit --ec-weight 2`` does). The parameter check also lists the
 shipped set's values within 2 % of a bound with the reason each may sit
 there (:func:`declab.identification.bounds.human_set_bounds`).
 """
@@ -45,7 +48,6 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,11 +55,13 @@ sys.path.insert(0, str(ROOT / "backend"))
 
 from declab.analysis.reference import human_likeness_by_segment, load_reference  # noqa: E402
 from declab.analysis.report import prts_frfs  # noqa: E402
+from declab.errors import ParameterError  # noqa: E402
 from declab.identification.bounds import (  # noqa: E402
     HUMAN_FIT_PARAMETERS,
     bound_lines,
     human_set_bounds,
 )
+from declab.identification.conditions import check_weight  # noqa: E402
 from declab.spec import ExperimentSpec, load_spec  # noqa: E402
 
 TARGETS = {("closed", "leg"): 0.10, ("closed", "trunk"): 0.12}
@@ -175,7 +179,7 @@ def fit(
     target_cycles: int = 3,
     weights: tuple[float, float] = (1.0, 1.0),
     eo_seeds: int = 1,
-    ec_weight: int = 1,
+    ec_weight: float = 1.0,
 ) -> None:
     """Joint EC + EO identification of ``body``'s parameters (and the published
     behaviour ``targets``, module docstring); prints the result."""
@@ -187,11 +191,7 @@ def fit(
     from declab.identification.validate import tilt_amplitudes, translation
 
     spec = load_spec(ROOT / "experiments" / f"prts_tilt_{body}_1deg.toml")
-    conditions = freiburg_conditions(spec, eo_seeds=eo_seeds)
-    # ``ec_weight`` N: the eyes-closed condition counted N times (its squared
-    # residuals weighted N: the same trial under further names).
-    extra = [replace(conditions[0], name=f"ec_1deg_x{i}") for i in range(2, ec_weight + 1)]
-    conditions = [conditions[0], *extra, *conditions[1:]]
+    conditions = freiburg_conditions(spec, eo_seeds=eo_seeds, ec_weight=ec_weight)
     behaviour = behaviour_targets(
         spec,
         targets,
@@ -268,13 +268,15 @@ def main() -> int:
     )
     parser.add_argument(
         "--ec-weight",
-        type=int,
-        default=1,
-        help="fit: the eyes-closed condition counted this many times (1-5)",
+        type=float,
+        default=1.0,
+        help="fit: how many times the objective counts the eyes-closed condition (0 < W <= 10)",
     )
     args = parser.parse_args()
-    if not 1 <= args.ec_weight <= 5:
-        parser.error(f"--ec-weight {args.ec_weight}: an integer in 1-5")
+    try:
+        check_weight("--ec-weight", args.ec_weight)
+    except ParameterError as exc:
+        parser.error(str(exc))
     if args.fit:
         started = time.perf_counter()
         names = args.params.split(",") if args.params else None

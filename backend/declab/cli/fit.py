@@ -1,7 +1,8 @@
 """``declab fit``: identify DEC parameters so the simulated PRTS FRFs match a
 reference (one preset), or jointly over vision conditions (``--vision``),
-optionally holding the published behaviour (``--targets``) and averaging the
-eyes-open condition over noise seeds (``--eo-seeds``)."""
+optionally holding the published behaviour (``--targets``), averaging the
+eyes-open condition over noise seeds (``--eo-seeds``) and weighting the
+eyes-closed one (``--ec-weight``)."""
 
 from __future__ import annotations
 
@@ -96,6 +97,13 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
         " objective their mean (the preset's seed, +1, ...; default 1: the preset's alone)",
     )
     fit.add_argument(
+        "--ec-weight",
+        type=float,
+        default=1.0,
+        help="with --vision closed: how many times the objective counts the eyes-closed"
+        " condition (0 < w <= 10; its rows scaled by sqrt(w), simulated once; default 1)",
+    )
+    fit.add_argument(
         "--validate",
         action="store_true",
         help="with --vision: also run the fit on other amplitudes and a translation",
@@ -134,6 +142,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
     joint_only = {
         "--targets": args.targets not in ("none", ""),
         "--eo-seeds": args.eo_seeds != 1,
+        "--ec-weight": args.ec_weight != 1.0,
     }
     for option, given in joint_only.items():
         if given:
@@ -184,6 +193,7 @@ def _joint_fit(args: argparse.Namespace, spec: ExperimentSpec) -> int:
     from declab.fit import parse_parameter
     from declab.identification import freiburg_conditions, identify, validate
     from declab.identification.behaviour import behaviour_targets
+    from declab.identification.conditions import check_weight
     from declab.identification.joint import physiological_parameter
     from declab.identification.report import summary_table, write_identification
     from declab.identification.validate import tilt_amplitudes, translation
@@ -194,7 +204,12 @@ def _joint_fit(args: argparse.Namespace, spec: ExperimentSpec) -> int:
             raise ParameterError("--vision", v, "closed, open or closed,open")
     if args.eo_seeds != 1 and "open" not in visions:
         raise ParameterError("--eo-seeds", args.eo_seeds, "1 unless --vision includes open")
-    conditions = freiburg_conditions(spec, visions, eo_seeds=args.eo_seeds)
+    if args.ec_weight != 1.0 and "closed" not in visions:
+        raise ParameterError("--ec-weight", args.ec_weight, "1 unless --vision includes closed")
+    check_weight("--ec-weight", args.ec_weight)
+    conditions = freiburg_conditions(
+        spec, visions, eo_seeds=args.eo_seeds, ec_weight=args.ec_weight
+    )
     kinds = _target_kinds(args.targets, visions, spec)
     targets = behaviour_targets(
         spec,
@@ -240,6 +255,8 @@ def _joint_fit(args: argparse.Namespace, spec: ExperimentSpec) -> int:
         "targets_after": result.targets_after,
         "target_residuals_after": result.target_residuals_after,
         "eo_seeds": args.eo_seeds,
+        "ec_weight": args.ec_weight,
+        "condition_weights": result.condition_weights,
         "poorly_identified": list(result.identifiability.poorly_identified),
         "n_evaluations": result.n_evaluations,
         "wall_time_s": round(result.wall_time_s, 1),

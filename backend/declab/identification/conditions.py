@@ -36,8 +36,8 @@ __all__ = [
     "MEASURES",
     "PUBLISHED_8DEG_GAIN_MAX",
     "PUBLISHED_AMPLITUDE_RATIOS",
-    "Bound",
     "WEIGHT_RANGE",
+    "Bound",
     "Condition",
     "Target",
     "TargetEvaluation",
@@ -124,9 +124,10 @@ def check_weight(name: str, weight: object) -> float:
         ParameterError: Naming ``name`` and the allowed range otherwise.
     """
     lo, hi = WEIGHT_RANGE
-    if not isinstance(weight, numbers.Real) or isinstance(weight, bool) or not lo < weight <= hi:
+    ok = isinstance(weight, numbers.Real) and not isinstance(weight, bool)
+    if not ok or not lo < float(weight) <= hi:  # type: ignore[arg-type]
         raise ParameterError(name, weight, f"a number in ({lo:g}, {hi:g}] (1: counted once)")
-    return float(weight)
+    return float(weight)  # type: ignore[arg-type]
 
 
 def freiburg_conditions(
@@ -142,10 +143,13 @@ def freiburg_conditions(
 
     ``eo_seeds``: noise seeds of the eyes-open condition (1-10), its
     objective their mean: ``spec.seed``, ``spec.seed + 1``, ...; 1 (the
-    default) runs the spec's own seed alone, as before.
+    default) runs the spec's own seed alone, as before. ``ec_weight``: the
+    eyes-closed condition's :attr:`Condition.weight` (0 < w <= 10; default
+    1: the conditions alike).
     """
     if isinstance(eo_seeds, bool) or not isinstance(eo_seeds, int) or not 1 <= eo_seeds <= 10:
         raise ParameterError("eo_seeds", eo_seeds, "an integer in 1 - 10")
+    ec_weight = check_weight("ec_weight", ec_weight)
     out = []
     for vision in visions:
         ref = load_reference(vision=vision)
