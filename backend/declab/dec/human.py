@@ -76,7 +76,9 @@ counted once the fit ends at EC / EO 0.074 / 0.111, three times at 0.062 /
 0.123): ``benchmarks/human_likeness.py --fit sip --targets amplitude
 --starts 1 --ec-weight 2`` with the 13 as ``--params``, from a set between
 the once-counted fit (175 points, 409 s on 2 loaded cores) and an
-eyes-closed-only fit; 61 points, 55 s. Scores (``benchmarks/human_likeness.py
+eyes-closed-only fit; 61 points, 55 s. ``declab fit --ec-weight 2`` (the
+condition's weight in the library, ``Condition.weight``) started from it
+stays on it (docs/physiology.md). Scores (``benchmarks/human_likeness.py
 --bodies sip``, 6 cycles, noise seed 1; seed 2 in brackets): eyes closed
 0.075 -> 0.067 (0.068), eyes open 0.178 -> 0.119 (0.1195), leg gain over
 0.05-0.4 Hz relative to 1 deg 1.10 / 0.84 / 0.64 / 0.50 -> 1.20 / 0.73 /
