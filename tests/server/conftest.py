@@ -25,6 +25,7 @@ if importlib.util.find_spec("declab") is None:  # a source checkout that is not 
 from declab.server.jobs import PRIORITY_SWEEP, JobQueue, new_sweep_id  # noqa: E402
 from declab.server.lab import Lab  # noqa: E402
 from declab.server.settings import Settings  # noqa: E402
+from declab.server.worker import JobTask  # noqa: E402
 from declab.spec import ExperimentSpec  # noqa: E402
 from serverproc import child_env, free_port, launch, stop, tail  # noqa: E402
 
@@ -130,3 +131,23 @@ def lab_of(client: TestClient) -> Lab:
     lab = app.state.lab
     assert isinstance(lab, Lab)
     return lab
+
+
+def claimed_task(client: TestClient, **fields: Any) -> JobTask:
+    """A queued job of a short trial (0.5 s), claimed as a worker claims it:
+    the :class:`JobTask` a worker process runs; ``fields`` set its other
+    fields (``store_precision``, ``sweep_id``, ...)."""
+    lab = lab_of(client)
+    lab.queue.submit([short_spec(duration_s=0.5)], owner="tester")
+    job = lab.queue.claim()
+    assert job is not None
+    return JobTask(
+        job_id=job.job_id,
+        run_id=job.run_id,
+        attempt=job.attempt,
+        owner=job.owner,
+        spec=job.spec,
+        db_path=str(lab.settings.db_path),
+        store_uri=lab.settings.resolved_store_uri,
+        **fields,
+    )

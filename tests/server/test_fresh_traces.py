@@ -24,11 +24,11 @@ from fastapi.testclient import TestClient
 
 from declab.server import create_app
 from declab.server.previews import make_trace_block, stored_values
-from declab.server.worker import JobTask, execute_job
+from declab.server.worker import execute_job
 from declab.server.worker_preview import traces_dir, withdraw_traces
 from declab.store.compact import grid_frame
 
-from .conftest import lab_of, short_spec
+from .conftest import claimed_task, lab_of
 from .test_worker_preview import _held_store
 
 TRACES = {"max_points": 2000}
@@ -80,23 +80,6 @@ def test_a_table_with_a_text_column_publishes_no_block() -> None:
     assert make_trace_block("run_" + "d" * 32, frame, "exact") is None
 
 
-def _task(client: TestClient, precision: str) -> JobTask:
-    lab = lab_of(client)
-    lab.queue.submit([short_spec(duration_s=0.5)], owner="tester")
-    job = lab.queue.claim()
-    assert job is not None
-    return JobTask(
-        job_id=job.job_id,
-        run_id=job.run_id,
-        attempt=job.attempt,
-        owner=job.owner,
-        spec=job.spec,
-        db_path=str(lab.settings.db_path),
-        store_uri=lab.settings.resolved_store_uri,
-        store_precision=precision,  # type: ignore[arg-type]
-    )
-
-
 def _no_file_read(*_args: Any, **_kwargs: Any) -> Any:
     raise AssertionError("the run file was read")
 
@@ -117,7 +100,7 @@ def test_traces_answer_while_the_file_is_written_and_equal_the_file_byte_for_byt
     writing, release = _held_store(monkeypatch)
     with TestClient(create_app(settings)) as client:
         lab = lab_of(client)
-        task = _task(client, precision)
+        task = claimed_task(client, store_precision=precision)
         run_id = task.run_id
         url = f"/api/runs/{run_id}/traces"
         results: list[Any] = []
@@ -165,7 +148,7 @@ def test_a_request_with_wait_s_waits_for_the_running_job(
     settings = make_settings(workers=0)
     _writing, release = _held_store(monkeypatch)
     with TestClient(create_app(settings)) as client:
-        task = _task(client, "exact")
+        task = claimed_task(client, store_precision="exact")
         url = f"/api/runs/{task.run_id}/traces"
         refused = client.get(url, params=TRACES)  # a running job without wait_s: 404
         assert refused.status_code == 404 and "wait_s" in refused.text
@@ -202,7 +185,7 @@ def test_a_failed_store_withdraws_the_traces_and_a_waiting_request_gets_404(
     release.set()
     with TestClient(create_app(settings)) as client:
         lab = lab_of(client)
-        task = _task(client, "exact")
+        task = claimed_task(client, store_precision="exact")
         result = execute_job(task)
         assert result.state == "failed"
         url = f"/api/runs/{task.run_id}/traces"

@@ -22,28 +22,10 @@ from fastapi.testclient import TestClient
 from declab.server import create_app
 from declab.server import worker as worker_module
 from declab.server.previews import make_preview
-from declab.server.worker import JobTask, execute_job
+from declab.server.worker import execute_job
 from declab.store.runs import RunStore
 
-from .conftest import lab_of, short_spec
-
-
-def _task(client: TestClient) -> JobTask:
-    """A queued job of a short trial, claimed as a worker claims it."""
-    lab = lab_of(client)
-    lab.queue.submit([short_spec(duration_s=0.5)], owner="tester")
-    job = lab.queue.claim()
-    assert job is not None
-    settings = lab.settings
-    return JobTask(
-        job_id=job.job_id,
-        run_id=job.run_id,
-        attempt=job.attempt,
-        owner=job.owner,
-        spec=job.spec,
-        db_path=str(settings.db_path),
-        store_uri=settings.resolved_store_uri,
-    )
+from .conftest import claimed_task, lab_of, short_spec
 
 
 def _held_store(
@@ -71,7 +53,7 @@ def test_the_preview_is_served_while_the_run_file_is_written(
     settings = make_settings(workers=0)
     writing, release = _held_store(monkeypatch)
     with TestClient(create_app(settings)) as client:
-        task = _task(client)
+        task = claimed_task(client)
         run_id = task.run_id
         results: list[Any] = []
         thread = threading.Thread(target=lambda: results.append(execute_job(task)))
@@ -106,7 +88,7 @@ def test_a_failed_store_withdraws_the_preview(
     _writing, release = _held_store(monkeypatch, fail=True)
     release.set()
     with TestClient(create_app(settings)) as client:
-        task = _task(client)
+        task = claimed_task(client)
         result = execute_job(task)
         assert result.state == "failed" and "storing the run failed" in (result.error or ""), result
         assert client.get(f"/api/runs/{task.run_id}/preview").status_code == 404
@@ -173,7 +155,7 @@ def test_progress_reaches_one_only_once_the_preview_is_published(
 
     monkeypatch.setattr(worker_module, "publish", publish)
     with TestClient(create_app(make_settings(workers=0))) as client:
-        task = _task(client)
+        task = claimed_task(client)
         assert execute_job(task).state == "done"
         job = lab_of(client).queue.get(task.job_id)
     assert len(seen) == 1 and seen[0] < 1.0, seen

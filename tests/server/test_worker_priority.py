@@ -19,11 +19,11 @@ from fastapi.testclient import TestClient
 
 from declab.server import create_app, worker_priority
 from declab.server import worker as worker_module
-from declab.server.worker import JobTask, execute_job
+from declab.server.worker import execute_job
 from declab.server.worker_priority import STORE_NICE, niceness, run_low
 from declab.store.runs import RunStore
 
-from .conftest import lab_of, short_spec
+from .conftest import claimed_task
 
 pytestmark = pytest.mark.skipif(
     not sys.platform.startswith("linux"), reason="the niceness is per thread on Linux only"
@@ -70,23 +70,6 @@ def test_run_low_runs_in_a_lowered_thread_and_hands_back_results_and_errors(
     assert out == [_expected_low(base_nice)] * 3
 
 
-def _task(client: TestClient, sweep_id: str | None = None) -> JobTask:
-    lab = lab_of(client)
-    lab.queue.submit([short_spec(duration_s=0.5)], owner="tester")
-    job = lab.queue.claim()
-    assert job is not None
-    return JobTask(
-        job_id=job.job_id,
-        run_id=job.run_id,
-        attempt=job.attempt,
-        owner=job.owner,
-        spec=job.spec,
-        db_path=str(lab.settings.db_path),
-        store_uri=lab.settings.resolved_store_uri,
-        sweep_id=sweep_id,
-    )
-
-
 def _record_priorities(monkeypatch: pytest.MonkeyPatch) -> list[tuple[str, int | None]]:
     """Log (stage, niceness of the thread doing it) for the preview, the
     ``/traces`` block and the run file's write, in order."""
@@ -119,7 +102,7 @@ def test_an_interactive_job_stores_below_its_own_priority_after_the_preview(
 ) -> None:
     events = _record_priorities(monkeypatch)
     with TestClient(create_app(make_settings(workers=0))) as client:
-        result = execute_job(_task(client))
+        result = execute_job(claimed_task(client))
     assert result.state == "done", result
     low = _expected_low(base_nice)
     # the preview and the /traces block (a client may wait for either) at the
@@ -133,7 +116,7 @@ def test_a_sweep_point_stores_at_the_workers_priority(
 ) -> None:
     events = _record_priorities(monkeypatch)
     with TestClient(create_app(make_settings(workers=0))) as client:
-        result = execute_job(_task(client, sweep_id="sweep_" + "a" * 32))
+        result = execute_job(claimed_task(client, sweep_id="sweep_" + "a" * 32))
     assert result.state == "done", result
     assert events == [("write", base_nice)]
 
