@@ -163,7 +163,7 @@ export class ResultsView {
       // Plot now; the header, metrics and Bode plot once the run is in the catalog.
       await this._drawTraces();
       try {
-        record = await awaitRecord(runId, () => this.runId === runId, { pause: (ms) => this._pause(ms), failed: () => this._failure(runId) });
+        record = await awaitRecord(runId, () => this.runId === runId, { pause: (ms) => this._pause(ms), failed: () => this._failure(runId), done: () => this.ended.get(runId)?.state === "done" });
       } catch (err) {
         if (this.runId !== runId) return;
         // Simulated (its preview is plotted) but never stored: no record, metrics or Bode plot.

@@ -86,12 +86,16 @@ export async function fetchEarlyPreview(runId) {
  * Wait for a run being stored to reach the catalog: its record, or null after
  * `timeoutMs`. Asked at once, then after `pause(ms)` (50 ms, growing to 1 s;
  * the caller's pause ends early when the job ends); `failed()` answers why the
- * run will never be stored (its job failed), which is thrown.
+ * run will never be stored (its job failed), which is thrown; `done()` whether
+ * the queue has seen its job end done. A job that ended done while a request
+ * was out (its 404 answered before the catalog row) is asked again at once:
+ * the pause's early end came before the pause and would be lost.
  */
-export async function awaitRecord(runId, isCurrent, { pause, failed }, timeoutMs = 600000) {
+export async function awaitRecord(runId, isCurrent, { pause, failed, done = () => false }, timeoutMs = 600000) {
   const until = performance.now() + timeoutMs;
   let wait = 50;
   while (isCurrent() && performance.now() < until) {
+    const doneBefore = done();
     try {
       return await get(`/api/runs/${runId}`);
     } catch (err) {
@@ -99,6 +103,7 @@ export async function awaitRecord(runId, isCurrent, { pause, failed }, timeoutMs
     }
     const why = failed();
     if (why) throw new Error(why);
+    if (!doneBefore && done()) continue; // the job's catalog row is committed before its end
     await pause(wait);
     wait = Math.min(wait * 1.5, 1000);
   }

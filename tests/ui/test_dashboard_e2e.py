@@ -148,7 +148,8 @@ def test_run_reaches_done_and_plots_traces(
     page.wait_for_function(
         "() => document.querySelectorAll('#trace-cards .plot canvas').length >= 5"
     )
-    assert "paper_fig3_tilt" in page.locator("#run-title").inner_text()
+    # plotted from the preview; the header follows once the record is fetched
+    page.locator("#run-title", has_text="paper_fig3_tilt").wait_for()
     run_id = page.locator(".run-header code").inner_text()
     session["runs"].append(run_id)
     with lab.api() as api:

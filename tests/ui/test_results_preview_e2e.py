@@ -373,3 +373,59 @@ def test_a_run_of_the_same_layout_reuses_the_plots_and_draws_the_same_pixels(
         if old["png"] is not None:
             assert a["png"] != old["png"], f"{a['group']}: still the first run's picture"
     assert tab.errors == []
+
+
+def test_a_job_that_ends_while_the_record_is_asked_for_is_asked_again_at_once(
+    tab: Tab, lab: Any
+) -> None:
+    """``awaitRecord``: the queue's notice that the job ended done arrives
+    while a request for the record is out (its 404 answered before the
+    catalog row): the record is asked for again at once. The pause's early
+    end came before the pause, so pausing would wait its whole length."""
+    page = tab.page
+    page.goto(lab.url)
+    page.wait_for_selector("#launch")
+    run_id = "run_" + "e" * 32  # a run the page itself never asks for
+    answered: list[int] = []
+
+    def record(route: Any) -> None:
+        answered.append(404 if not answered else 200)
+        if answered[-1] == 404:
+            route.fulfill(status=404, json={"detail": "not in the catalog yet"})
+        else:
+            route.fulfill(status=200, json={"run_id": run_id})
+
+    page.route(f"**/api/runs/{run_id}", record)
+    result = page.evaluate(
+        """async (runId) => {
+          const { awaitRecord } = await import("/js/run_preview.js");
+          let looks = 0;
+          const pauses = [];
+          // the job is seen done after the first request was sent, before its 404
+          const done = () => ++looks > 1;
+          const record = await awaitRecord(runId, () => true, {
+            pause: async (ms) => { pauses.push(ms); },
+            failed: () => "",
+            done,
+          });
+          return { id: record.run_id, pauses };
+        }""",
+        run_id,
+    )
+    assert answered == [404, 200]
+    assert result == {"id": run_id, "pauses": []}
+    # A job not seen ending pauses between the looks, as before.
+    answered.clear()
+    paused = page.evaluate(
+        """async (runId) => {
+          const { awaitRecord } = await import("/js/run_preview.js");
+          const pauses = [];
+          await awaitRecord(runId, () => true, {
+            pause: async (ms) => { pauses.push(ms); },
+            failed: () => "",
+          });
+          return pauses;
+        }""",
+        run_id,
+    )
+    assert answered == [404, 200] and paused == [50]
