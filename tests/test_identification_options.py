@@ -31,12 +31,11 @@ from declab.identification.bounds import (
 )
 from declab.identification.evaluator import merge_seeds
 from declab.identification.report import identification_dict, summary_table
-from declab.spec import ExperimentSpec, load_spec
+from declab.spec import load_spec
+from fit_stubs import ONES, F, sip_spec
 
 PRESETS = Path(__file__).resolve().parents[1] / "experiments"
 KP, WEIGHT = "ankle.kp_mgh", "ankle.vision.gain"
-F = np.array([0.1, 0.5, 1.0])
-ONES = np.ones(F.size, dtype=np.complex128)
 
 
 def test_target_kinds_parse_and_unknown_names_list_the_known_ones() -> None:
@@ -72,19 +71,6 @@ def test_freiburg_eyes_open_seeds_default_to_the_spec_s_own() -> None:
         Condition("x", spec, one[0].reference, ("leg",), (3, 3))
 
 
-def _spec(vision: str) -> ExperimentSpec:
-    return ExperimentSpec.model_validate(
-        {
-            "body": {"chain": "sip"},
-            "vision": vision,
-            "duration_s": 60.0,
-            "seed": 7,
-            "controller": {"modules": {"ankle": {"kp_mgh": 1.45, "vision": {"gain": 0.6}}}},
-            "stimuli": [{"protocol": "support_tilt_prts", "peak_to_peak_deg": 1.0, "cycles": 3}],
-        }
-    )
-
-
 def _fake_run(task: Task) -> Evaluation:
     """Residuals linear in the two parameters plus a seed-dependent offset
     (the noise realisation) in the eyes-open condition."""
@@ -100,8 +86,8 @@ def _identify(monkeypatch: pytest.MonkeyPatch, seeds: tuple[int, ...]) -> Any:
     monkeypatch.setattr(evaluator_module, "run_task", _fake_run)
     ref = {"leg": ReferenceFrf("analytic", "leg", F, np.ones(F.size), np.zeros(F.size))}
     conditions = [
-        Condition("closed", _spec("closed"), ref, ("leg",)),
-        Condition("open", _spec("open"), ref, ("leg",), seeds),
+        Condition("closed", sip_spec("closed"), ref, ("leg",)),
+        Condition("open", sip_spec("open"), ref, ("leg",), seeds),
     ]
     return identify(conditions, [KP, WEIGHT], starts=1, max_evaluations=12, cycles=None)
 
@@ -193,7 +179,7 @@ def test_a_fit_reports_the_reason_of_a_value_at_its_bound(monkeypatch: pytest.Mo
     assert bound_reason(FitParameter("ankle.servo_delay_ms", 50.0, 120.0), 119.5) == ""
     monkeypatch.setattr(evaluator_module, "run_task", _fake_run)
     ref = {"leg": ReferenceFrf("analytic", "leg", F, np.ones(F.size), np.zeros(F.size))}
-    cond = [Condition("open", _spec("open"), ref, ("leg",))]
+    cond = [Condition("open", sip_spec("open"), ref, ("leg",))]
     # kp's optimum 1.3 lies above a user bound of 1.2: the fit ends on it
     params = [FitParameter(KP, 0.8, 1.2), physiological_parameter(WEIGHT)]
     result = identify(cond, params, starts=1, max_evaluations=12, cycles=None, regularisation=0)

@@ -23,27 +23,13 @@ from declab.identification import Condition, freiburg_conditions, identify
 from declab.identification import evaluator as evaluator_module
 from declab.identification.evaluator import JointEvaluator
 from declab.identification.report import identification_dict, summary_table
-from declab.spec import ExperimentSpec, load_spec
+from declab.spec import load_spec
+from fit_stubs import ONES, F, sip_spec
 
 PRESETS = Path(__file__).resolve().parents[1] / "experiments"
 SIP = str(PRESETS / "prts_tilt_sip_1deg.toml")
 KP, GAIN = "ankle.kp_mgh", "ankle.vision.gain"
-F = np.array([0.1, 0.5, 1.0])
-ONES = np.ones(F.size, dtype=np.complex128)
 REF = {"leg": ReferenceFrf("analytic", "leg", F, np.ones(F.size), np.zeros(F.size))}
-
-
-def _spec(vision: str) -> ExperimentSpec:
-    return ExperimentSpec.model_validate(
-        {
-            "body": {"chain": "sip"},
-            "vision": vision,
-            "duration_s": 60.0,
-            "seed": 7,
-            "controller": {"modules": {"ankle": {"kp_mgh": 1.45, "vision": {"gain": 0.6}}}},
-            "stimuli": [{"protocol": "support_tilt_prts", "peak_to_peak_deg": 1.0, "cycles": 3}],
-        }
-    )
 
 
 class _Counting:
@@ -73,8 +59,8 @@ def _fit(monkeypatch: pytest.MonkeyPatch, conditions: list[Condition]) -> tuple[
 def test_weight_two_is_the_condition_listed_twice_simulated_once(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    closed = Condition("ec", _spec("closed"), REF, ("leg",))
-    open_ = Condition("eo", _spec("open"), REF, ("leg",))
+    closed = Condition("ec", sip_spec("closed"), REF, ("leg",))
+    open_ = Condition("eo", sip_spec("open"), REF, ("leg",))
     twice, run_twice = _fit(
         monkeypatch, [closed, Condition("ec2", closed.spec, REF, ("leg",)), open_]
     )
@@ -117,7 +103,7 @@ def test_weighted_rows_scale_by_sqrt_w_a_fall_too_and_count_once_in_the_interval
 @pytest.mark.parametrize("bad", [0.0, -1.0, 10.5, math.nan, math.inf, True, "2"])
 def test_bad_weights_are_refused_by_name(bad: Any) -> None:
     with pytest.raises(ParameterError, match=r"\(0, 10\]") as err:
-        Condition("ec", _spec("closed"), REF, ("leg",), weight=bad)
+        Condition("ec", sip_spec("closed"), REF, ("leg",), weight=bad)
     assert err.value.field == "conditions.ec.weight"
     spec = load_spec(SIP)
     with pytest.raises(ParameterError) as err:
