@@ -32,6 +32,8 @@ export class ViewerLink {
     this.state = null;
     this._pendingTime = null;
     this._sendTimer = null;
+    /** Whether a seek's post is out (:meth:`seek`). */
+    this._sending = false;
     this._pollTimer = null;
   }
 
@@ -112,20 +114,31 @@ export class ViewerLink {
     return this._fetch("POST", change);
   }
 
-  /** Move the viewer to time t (s); throttled, the latest time wins. */
+  /**
+   * Move the viewer to time t (s); throttled, the latest time wins. One time
+   * is in flight at most: a move made while one is out is sent after its
+   * answer, so two posts never race and an earlier time never lands last
+   * (a cursor's time, then the scrubber's).
+   */
   seek(t) {
     if (!this.available || (this.state && this.state.playing)) return;
     this._pendingTime = t;
-    if (this._sendTimer) return;
-    this._sendTimer = setTimeout(async () => {
-      this._sendTimer = null;
-      const time = this._pendingTime;
-      try {
-        await this._fetch("POST", { time });
-      } catch {
-        /* ignore: the next move sends again */
-      }
-    }, SEND_MS);
+    if (this._sendTimer || this._sending) return;
+    this._sendTimer = setTimeout(() => this._sendTime(), SEND_MS);
+  }
+
+  async _sendTime() {
+    this._sendTimer = null;
+    this._sending = true;
+    const time = this._pendingTime;
+    try {
+      await this._fetch("POST", { time });
+    } catch {
+      /* ignore: the next move sends again */
+    } finally {
+      this._sending = false;
+    }
+    if (this._pendingTime !== time) this._sendTimer = setTimeout(() => this._sendTime(), SEND_MS);
   }
 }
 
